@@ -1,0 +1,81 @@
+#!/usr/bin/env bash
+# Shared set-up for scripts/run.sh and scripts/test.sh: sourced, not run.
+# Creates the venv if missing or out of date, applies the ROS-on-pip build workarounds once,
+# builds the colcon workspace if its sources changed, and sources the result.
+# Every step is skipped when nothing it depends on changed, so a no-op set-up takes seconds.
+set -euo pipefail
+
+MR_ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+MR_VENV=${MR_VENV:-$MR_ROOT/.venv}
+MR_PYTHON=${MR_PYTHON:-python3}
+
+mr_log() { printf '[mr_dynamics] %s\n' "$*" >&2; }
+
+mr_hash_files() {  # content hash of the given files/dirs (sorted, caches excluded)
+  (cd "$MR_ROOT" && find "$@" -type f ! -path '*/__pycache__/*' ! -name '*.pyc' -print0 2>/dev/null \
+    | sort -z | xargs -0 sha256sum | sha256sum | cut -d' ' -f1)
+}
+
+mr_ensure_venv() {
+  local want have stamp="$MR_VENV/.mr_requirements.sha256"
+  want=$(mr_hash_files requirements.txt constraints.txt)
+  have=$(cat "$stamp" 2>/dev/null || true)
+  if [[ -x "$MR_VENV/bin/python" && "$want" == "$have" ]]; then return 0; fi
+  mr_log "installing the Python environment into $MR_VENV (pinned, about a minute)"
+  [[ -x "$MR_VENV/bin/python" ]] || "$MR_PYTHON" -m venv "$MR_VENV"
+  "$MR_VENV/bin/python" -m pip install -q --disable-pip-version-check \
+    -r "$MR_ROOT/requirements.txt" -c "$MR_ROOT/constraints.txt"
+  mr_patch_cmake_exports
+  echo "$want" > "$stamp"
+}
+
+mr_patch_cmake_exports() {
+  # Workaround 2 of ROS_ON_PIP.md: the message wheels' CMake exports name the wheel builder's
+  # Python paths; point them at this venv's include dirs.
+  local py_inc np_inc
+  py_inc=$("$MR_VENV/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["include"])')
+  np_inc=$("$MR_VENV/bin/python" -c 'import numpy; print(numpy.get_include())')
+  grep -l '/opt/python/cp311-cp311' "$MR_VENV"/share/*/cmake/*Export.cmake 2>/dev/null \
+    | xargs -r sed -i \
+      -e "s#/opt/python/cp311-cp311/lib/python3.11/site-packages/numpy/_core/include#$np_inc#g" \
+      -e "s#/opt/python/cp311-cp311/include/python3.11#$py_inc#g"
+}
+
+mr_underlay_has_tf2_msgs() {
+  # True when a ROS underlay (not this workspace) already provides tf2_msgs.
+  local prefix
+  IFS=: read -ra prefixes <<< "${AMENT_PREFIX_PATH:-}"
+  for prefix in "${prefixes[@]}"; do
+    [[ -z "$prefix" || "$prefix" == "$MR_ROOT/install"* ]] && continue
+    [[ -e "$prefix/share/ament_index/resource_index/packages/tf2_msgs" ]] && return 0
+  done
+  return 1
+}
+
+mr_ensure_build() {
+  local want have stamp="$MR_ROOT/install/.mr_build.sha256" skip=()
+  if mr_underlay_has_tf2_msgs; then skip=(--packages-skip tf2_msgs); fi
+  want=$(mr_hash_files src colcon.meta "$MR_VENV/.mr_requirements.sha256")"${skip[*]:-}"
+  have=$(cat "$stamp" 2>/dev/null || true)
+  if [[ "$want" == "$have" && -f "$MR_ROOT/install/setup.bash" ]]; then return 0; fi
+  mr_log "building the colcon workspace ${skip[*]:+(underlay has tf2_msgs: ${skip[*]})}"
+  (cd "$MR_ROOT" && colcon --log-base log build --metas colcon.meta "${skip[@]}" \
+     --event-handlers console_cohesion- summary+ --cmake-args -DBUILD_TESTING=OFF >&2)
+  echo "$want" > "$stamp"
+}
+
+mr_setup() {
+  mr_ensure_venv
+  # shellcheck disable=SC1091
+  source "$MR_VENV/bin/activate"
+  # Workaround 1 of ROS_ON_PIP.md: point ament and CMake at the wheels' prefix.
+  export AMENT_PREFIX_PATH="$VIRTUAL_ENV${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
+  export CMAKE_PREFIX_PATH="$VIRTUAL_ENV${CMAKE_PREFIX_PATH:+:$CMAKE_PREFIX_PATH}"
+  mr_ensure_build
+  set +u
+  # shellcheck disable=SC1091
+  source "$MR_ROOT/install/setup.bash"
+  set -u
+  # Keep DDS discovery on this machine unless the user widened it.
+  export ROS_AUTOMATIC_DISCOVERY_RANGE=${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}
+}

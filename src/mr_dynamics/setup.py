@@ -1,0 +1,30 @@
+# Copyright 2026 mr_dynamics developers
+# SPDX-License-Identifier: Apache-2.0
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'mr_dynamics'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    package_data={package_name: ['py.typed']},
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config/robots', glob('../../config/robots/*.yaml')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='mr_dynamics developers',
+    maintainer_email='dev@example.com',
+    description='Wheeled mobile robot dynamics: model library and ROS 2 simulator nodes.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'demo = mr_dynamics.tools.demo:main',
+        ],
+    },
+)
