@@ -1,0 +1,84 @@
+# Copyright 2026 mr_dynamics developers
+# SPDX-License-Identifier: Apache-2.0
+"""Fixed-step integrators, kept apart from the models (course module; reference §8.8).
+
+``step`` advances one step with the input held constant over it (zero-order hold).
+``simulate`` repeats it and wraps yaw after each step, exactly as the simulator node does, so
+an offline run and a lockstep run of the node give the same numbers.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable, Union
+
+import numpy as np
+
+from .models.base import FloatArray, Model
+
+METHODS = ('euler', 'rk4')
+InputFunction = Callable[[float, FloatArray], FloatArray]
+
+
+def _euler(f: Callable[[FloatArray, FloatArray], FloatArray], x: FloatArray, u: FloatArray,
+           dt: float) -> FloatArray:
+    return x + dt * f(x, u)
+
+
+def _rk4(f: Callable[[FloatArray, FloatArray], FloatArray], x: FloatArray, u: FloatArray,
+         dt: float) -> FloatArray:
+    half = 0.5 * dt
+    k1 = f(x, u)
+    k2 = f(x + half * k1, u)
+    k3 = f(x + half * k2, u)
+    k4 = f(x + dt * k3, u)
+    return x + (dt / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+
+
+_STEPPERS = {'euler': _euler, 'rk4': _rk4}
+
+
+def stepper(method: str) -> Callable[..., FloatArray]:
+    """The step function of ``method``; ValueError listing the methods if unknown."""
+    try:
+        return _STEPPERS[method]
+    except KeyError:
+        raise ValueError(f'method = {method!r}: unknown; valid: {", ".join(METHODS)}') from None
+
+
+def step(model: Model | Callable[[FloatArray, FloatArray], FloatArray], x: FloatArray,
+         u: FloatArray, dt: float, method: str = 'rk4') -> FloatArray:
+    """State after one step of ``dt`` [s] from ``x`` with ``u`` held; no angle wrapping.
+
+    ``model`` is a :class:`Model` or any ``f(x, u) -> dx/dt``.
+    """
+    f = model.f if isinstance(model, Model) else model
+    return stepper(method)(f, np.asarray(x, dtype=float), np.asarray(u, dtype=float), dt)
+
+
+def simulate(model: Model, x0: FloatArray, u: Union[FloatArray, InputFunction], dt: float,
+             t_end: float, method: str = 'rk4') -> tuple[FloatArray, FloatArray]:
+    """Integrate from ``x0`` for ``t_end`` [s] with steps ``dt`` [s].
+
+    ``u`` is a constant input array or a callable ``u(t, x)`` evaluated at the start of each
+    step. Returns ``(t, X)``: times ``k dt`` (k = 0..n, n = round(t_end/dt)) and the states
+    (shape (n + 1, len(state_names))), yaw wrapped after every step.
+    """
+    if not dt > 0.0 or not math.isfinite(dt):
+        raise ValueError(f'dt = {dt!r}: must be a finite number > 0 [s]')
+    n = int(round(t_end / dt))
+    if n < 0:
+        raise ValueError(f't_end = {t_end!r}: must be >= 0 [s]')
+    advance = stepper(method)
+    x = np.asarray(x0, dtype=float).copy()
+    if x.shape != (len(model.state_names),):
+        raise ValueError(f'x0 has shape {x.shape}; {model.kind} has {len(model.state_names)} '
+                         f'states {model.state_names}')
+    u_of = u if callable(u) else (lambda _t, _x, _u=np.asarray(u, dtype=float): _u)
+    t = np.arange(n + 1) * dt
+    states = np.empty((n + 1, x.size))
+    states[0] = x
+    for k in range(n):
+        x = model.wrap(advance(model.f, x, np.asarray(u_of(t[k], x), dtype=float), dt))
+        states[k + 1] = x
+    return t, states

@@ -1,0 +1,56 @@
+# Copyright 2026 mr_dynamics developers
+# SPDX-License-Identifier: Apache-2.0
+"""The model library: ``create(kind, **params)`` builds any robot model by name.
+
+>>> from mr_dynamics import models
+>>> robot = models.create('diff_drive', mass=4.0, wheel_radius=0.05)
+>>> robot.state_names[:5]
+('x', 'y', 'yaw', 'v', 'omega')
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from .base import FloatArray, Model, WheeledModel, wrap_angle, yaw_quaternion
+from .diff_drive import DiffDrive, DiffDriveParams
+from .first_order import FirstOrder, FirstOrderParams
+from .unicycle import Unicycle, UnicycleParams
+from ..friction import terrain as terrain_preset
+
+REGISTRY: dict[str, type[Model]] = {cls.kind: cls for cls in (DiffDrive, Unicycle, FirstOrder)}
+"""Model class by kind name."""
+
+KINDS: tuple[str, ...] = tuple(REGISTRY)
+"""The kinds ``create`` accepts."""
+
+
+def model_class(kind: str) -> type[Model]:
+    """The class of ``kind``; ValueError listing the valid kinds if unknown."""
+    try:
+        return REGISTRY[kind]
+    except KeyError:
+        raise ValueError(f'unknown model kind {kind!r}; valid kinds: {", ".join(KINDS)}') from None
+
+
+def create(kind: str, **params: Any) -> Model:
+    """Build the model ``kind`` from keyword parameters (nested ones as dicts).
+
+    ``terrain='carpet'`` (any preset of :data:`mr_dynamics.friction.TERRAINS`) fills the
+    model's ``rolling_resistance`` and ``friction_coefficient`` fields that are not given.
+    Unknown kinds or parameters and out-of-range values raise ``ValueError``.
+    """
+    cls = model_class(kind)
+    name = params.pop('terrain', None)
+    if name:
+        preset = terrain_preset(name)
+        fields = set(cls.Params.numeric_names())
+        for key in ('rolling_resistance', 'friction_coefficient'):
+            if key in fields:
+                params.setdefault(key, getattr(preset, key))
+    return cls(cls.Params.from_dict(params))
+
+
+__all__ = ['KINDS', 'REGISTRY', 'FloatArray', 'Model', 'WheeledModel', 'create', 'model_class',
+           'wrap_angle', 'yaw_quaternion', 'DiffDrive', 'DiffDriveParams', 'FirstOrder',
+           'FirstOrderParams', 'Unicycle', 'UnicycleParams']

@@ -1,0 +1,127 @@
+# Copyright 2026 mr_dynamics developers
+# SPDX-License-Identifier: Apache-2.0
+"""Differential drive: the general Lagrange model (Tzafestas Example 3.1; reference §2).
+
+State ``[x, y, yaw, v, omega, left_wheel_angle, right_wheel_angle]`` (+ motor currents): the
+pose of the axle midpoint Q (= base_link) in the world [m, m, rad], forward speed of Q [m/s],
+yaw rate [rad/s], wheel angles [rad]. Inputs ``(tau_left, tau_right)`` [N·m] at the wheel axles,
+or ``(voltage_left, voltage_right)`` [V] with ``actuator='dc_motor'``.
+
+With the centre of mass G a distance b ahead of Q, I_Q = I_G + m b², wheel inertia I_0 and the
+per-wheel resisting torque τ_f,i = β ω_i + (τ_c + r C_rr m g / 2) sgn_ε(ω_i)::
+
+    (m + 2 I_0/r²) dv/dt     = (τ_l + τ_r - τ_f,l - τ_f,r)/r + m b ω²
+    (I_Q + 2a² I_0/r²) dω/dt = a (τ_r - τ_f,r - τ_l + τ_f,l)/r - m b v ω
+    dx/dt = v cos(yaw),  dy/dt = v sin(yaw),  dyaw/dt = ω,  dθ_i/dt = ω_i
+    ω_l = (v - a ω)/r,   ω_r = (v + a ω)/r
+
+With b = 0, I_0 = 0 and no friction it is exactly the Newton–Euler model (Tzafestas eq. 3.23):
+m dv/dt = (τ_r + τ_l)/r, I dω/dt = a (τ_r - τ_l)/r.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Sequence
+
+import numpy as np
+
+from ._common import (actuator_field, motor_field, torque_field, wheel_radius_field,
+                      wheel_separation_field)
+from .base import FloatArray, WheeledModel
+from ..actuators import DCMotorParams, TorqueActuatorParams
+from ..friction import GRAVITY, smooth_sign
+from ..params import param, ParamsBase
+
+
+@dataclasses.dataclass(frozen=True)
+class DiffDriveParams(ParamsBase):
+    """Parameters of ``diff_drive`` (defaults: the small indoor robot of reference §2)."""
+
+    SECTION = 'diff_drive'
+    mass: float = param(4.0, 'kg', 'total mass m, wheels included', gt=0.0)
+    inertia: float = param(0.0558, 'kg·m²', 'yaw inertia about the centre of mass G', gt=0.0)
+    wheel_radius: float = wheel_radius_field()
+    wheel_separation: float = wheel_separation_field()
+    cog_offset: float = param(0.0255, 'm', 'centre of mass ahead of the axle midpoint (b)')
+    wheel_inertia: float = param(1.275e-3, 'kg·m²', 'spin inertia per wheel I_0 (wheel plus '
+                                 'reflected rotor; dc_motor adds N²·motor.rotor_inertia)', ge=0.0)
+    viscous_friction: float = param(5e-3, 'N·m·s/rad', 'viscous friction β per wheel', ge=0.0)
+    coulomb_friction: float = param(0.0, 'N·m', 'Coulomb friction torque per wheel', ge=0.0)
+    rolling_resistance: float = param(0.0, '1', 'rolling-resistance coefficient C_rr '
+                                      '(load m g / 2 per wheel)', ge=0.0)
+    friction_smoothing: float = param(0.05, 'rad/s', 'wheel speed over which Coulomb and rolling '
+                                      'friction ramp up (tanh)', gt=0.0)
+    actuator: str = actuator_field()
+    torque: TorqueActuatorParams = torque_field()
+    motor: DCMotorParams = motor_field()
+
+
+class DiffDrive(WheeledModel):
+    """Differential drive, general Lagrange model with COG offset, wheel inertia, friction."""
+
+    kind = 'diff_drive'
+    Params = DiffDriveParams
+    description = ('differential drive, Lagrange model with COG offset, wheel inertia and '
+                   'friction (Tzafestas Ex. 3.1)')
+    mech_state_names = ('x', 'y', 'yaw', 'v', 'omega', 'left_wheel_angle', 'right_wheel_angle')
+    wheel_labels = ('left', 'right')
+    wheel_joint_names = ('left_wheel_joint', 'right_wheel_joint')
+    wheel_angle_indices = (5, 6)
+    mech_velocity_indices = (3, 4)
+
+    def __init__(self, params: DiffDriveParams) -> None:
+        super().__init__(params)
+        p = params
+        self.half_track = 0.5 * p.wheel_separation
+        r, a, i0 = p.wheel_radius, self.half_track, self.total_wheel_inertia
+        self.inertia_about_axle = p.inertia + p.mass * p.cog_offset ** 2       # I_Q
+        self.effective_mass = p.mass + 2.0 * i0 / r ** 2                      # m_v
+        self.effective_inertia = self.inertia_about_axle + 2.0 * a * a * i0 / r ** 2  # I_ω
+        self.mass_offset = p.mass * p.cog_offset                              # m b
+        self._breakaway = p.coulomb_friction + r * p.rolling_resistance * p.mass * GRAVITY / 2.0
+
+    def _wheel_speeds(self, xm: Sequence[float]) -> list[float]:
+        v, w = xm[3], xm[4]
+        r, a = self.params.wheel_radius, self.half_track
+        return [(v - a * w) / r, (v + a * w) / r]
+
+    def resisting_torques(self, wheel_speeds: Sequence[float]) -> list[float]:
+        """Friction torque opposing each wheel's rotation [N·m]."""
+        beta, eps = self.params.viscous_friction, self.params.friction_smoothing
+        return [beta * wi + self._breakaway * smooth_sign(wi, eps) for wi in wheel_speeds]
+
+    def _f_mech(self, xm: Sequence[float], tau: Sequence[float]) -> list[float]:
+        _, _, yaw, v, w = xm[:5]
+        wheels = self._wheel_speeds(xm)
+        f_l, f_r = self.resisting_torques(wheels)
+        net_l, net_r = tau[0] - f_l, tau[1] - f_r
+        r, a, mb = self.params.wheel_radius, self.half_track, self.mass_offset
+        v_dot = ((net_l + net_r) / r + mb * w * w) / self.effective_mass
+        w_dot = (a * (net_r - net_l) / r - mb * v * w) / self.effective_inertia
+        return [v * math.cos(yaw), v * math.sin(yaw), w, v_dot, w_dot, wheels[0], wheels[1]]
+
+    def _kinetic_energy(self, xm: Sequence[float]) -> float:
+        v, w = xm[3], xm[4]
+        return 0.5 * self.effective_mass * v * v + 0.5 * self.effective_inertia * w * w
+
+    def _dissipation(self, xm: Sequence[float], tau: Sequence[float]) -> float:
+        wheels = self._wheel_speeds(xm)
+        return sum(fi * wi for fi, wi in zip(self.resisting_torques(wheels), wheels))
+
+    def body_twist(self, x: FloatArray, u: FloatArray | None = None) -> tuple[float, float, float]:
+        return float(x[3]), 0.0, float(x[4])
+
+    def wheel_space_matrices(self) -> tuple[FloatArray, float]:
+        """Wheel-rate form M ω̇_w + c_b (ω_r - ω_l) [[0, 1], [-1, 0]] ω_w + τ_f = τ.
+
+        Returns the mass matrix M (wheel order right, left, as in reference §2) and c_b =
+        m b r³ / (4 a²); an independent derivation from the kinetic energy in wheel rates.
+        """
+        p = self.params
+        r, a, i0 = p.wheel_radius, self.half_track, self.total_wheel_inertia
+        iq = self.inertia_about_axle
+        m1 = p.mass * r * r / 4.0 + iq * r * r / (4.0 * a * a) + i0
+        m2 = p.mass * r * r / 4.0 - iq * r * r / (4.0 * a * a)
+        return np.array([[m1, m2], [m2, m1]]), p.mass * p.cog_offset * r ** 3 / (4.0 * a * a)

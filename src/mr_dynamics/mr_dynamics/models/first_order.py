@@ -1,0 +1,120 @@
+# Copyright 2026 mr_dynamics developers
+# SPDX-License-Identifier: Apache-2.0
+"""First-order velocity model of the course module (reference §8.6).
+
+State ``[x, y, yaw, v, omega, left_wheel_angle, right_wheel_angle]``; inputs
+``(linear_command, angular_command)`` in command units (with unit gains: target velocities
+in m/s and rad/s)::
+
+    τ_v dv/dt + v = K_v u_v,     τ_ω dω/dt + ω = K_ω u_ω
+
+It is exact for the ``diff_drive`` model with b = 0, quasi-static DC motors and no Coulomb
+friction, with u_v = (V_r + V_l)/2 and u_ω = (V_r - V_l)/2 [V]: :func:`from_dc_drive` gives
+τ_v = m_v r² / (2 b_e), K_v = η N K_t r / (R_a b_e), τ_ω = I_ω r² / (2 a² b_e),
+K_ω = η N K_t r / (a R_a b_e), with b_e = η N² K_t K_e / R_a + N² b_m + β.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ._common import wheel_radius_field, wheel_separation_field
+from .base import FloatArray, Model
+from ..params import param, ParamsBase
+
+
+@dataclasses.dataclass(frozen=True)
+class FirstOrderParams(ParamsBase):
+    """Parameters of ``first_order``."""
+
+    SECTION = 'first_order'
+    linear_time_constant: float = param(0.034, 's', 'time constant τ_v of v', gt=0.0)
+    linear_gain: float = param(1.0, 'm/s per command unit', 'steady-state gain K_v', gt=0.0)
+    angular_time_constant: float = param(0.027, 's', 'time constant τ_ω of ω', gt=0.0)
+    angular_gain: float = param(1.0, 'rad/s per command unit', 'steady-state gain K_ω', gt=0.0)
+    wheel_radius: float = wheel_radius_field()
+    wheel_separation: float = wheel_separation_field()
+    mass: float = param(4.0, 'kg', 'effective translational mass m_v, for the energy report',
+                        ge=0.0)
+    inertia: float = param(0.0584, 'kg·m²', 'effective yaw inertia I_ω, for the energy report',
+                           ge=0.0)
+
+
+class FirstOrder(Model):
+    """First-order (v, ω) velocity response, e.g. an identified velocity-controlled base."""
+
+    kind = 'first_order'
+    Params = FirstOrderParams
+    description = 'first-order velocity model, inputs (linear_command, angular_command)'
+    state_names = ('x', 'y', 'yaw', 'v', 'omega', 'left_wheel_angle', 'right_wheel_angle')
+    input_names = ('linear_command', 'angular_command')
+    wheel_joint_names = ('left_wheel_joint', 'right_wheel_joint')
+
+    def __init__(self, params: FirstOrderParams) -> None:
+        super().__init__(params)
+        self.half_track = 0.5 * params.wheel_separation
+
+    @property
+    def input_unit(self) -> str:
+        return 'command units'
+
+    def f(self, x: FloatArray, u: FloatArray) -> FloatArray:
+        p = self.params
+        yaw, v, w = float(x[2]), float(x[3]), float(x[4])
+        r, a = p.wheel_radius, self.half_track
+        return np.array([v * math.cos(yaw), v * math.sin(yaw), w,
+                         (p.linear_gain * float(u[0]) - v) / p.linear_time_constant,
+                         (p.angular_gain * float(u[1]) - w) / p.angular_time_constant,
+                         (v - a * w) / r, (v + a * w) / r])
+
+    def velocity_indices(self) -> tuple[int, ...]:
+        return (3, 4)
+
+    def body_twist(self, x: FloatArray, u: FloatArray | None = None) -> tuple[float, float, float]:
+        return float(x[3]), 0.0, float(x[4])
+
+    def wheel_speeds(self, x: FloatArray, u: FloatArray | None = None) -> FloatArray:
+        r, a = self.params.wheel_radius, self.half_track
+        v, w = float(x[3]), float(x[4])
+        return np.array([(v - a * w) / r, (v + a * w) / r])
+
+    def wheel_positions(self, x: FloatArray) -> FloatArray:
+        return np.asarray(x[5:7], dtype=float)
+
+    def kinetic_energy(self, x: FloatArray, u: FloatArray | None = None) -> float:
+        v, w = float(x[3]), float(x[4])
+        return 0.5 * self.params.mass * v * v + 0.5 * self.params.inertia * w * w
+
+    def power(self, x: FloatArray, u: FloatArray) -> tuple[float, float]:
+        """Power of the equivalent mass-damper: supplied m_v v K_v u_v / τ_v + ..., lost m_v v²/τ_v."""
+        p = self.params
+        v, w = float(x[3]), float(x[4])
+        supplied = (p.mass * v * p.linear_gain * float(u[0]) / p.linear_time_constant
+                    + p.inertia * w * p.angular_gain * float(u[1]) / p.angular_time_constant)
+        lost = (p.mass * v * v / p.linear_time_constant
+                + p.inertia * w * w / p.angular_time_constant)
+        return supplied, lost
+
+
+def from_dc_drive(model: Model) -> FirstOrderParams:
+    """First-order parameters equivalent to a ``diff_drive`` with ``actuator='dc_motor'``.
+
+    Exact when the drive has cog_offset = 0, no Coulomb or rolling friction and quasi-static
+    current (armature_inductance = 0); the commands are then (V_r + V_l)/2 and (V_r - V_l)/2.
+    """
+    p = model.params
+    if getattr(p, 'actuator', None) != 'dc_motor':
+        raise ValueError('from_dc_drive needs a diff_drive model with actuator = dc_motor')
+    m = p.motor
+    b_e = (m.gear_efficiency * m.gear_ratio ** 2 * m.torque_constant * m.back_emf_constant
+           / m.armature_resistance + m.gear_ratio ** 2 * m.viscous_damping + p.viscous_friction)
+    drive = m.gear_efficiency * m.gear_ratio * m.torque_constant / m.armature_resistance
+    r, a = p.wheel_radius, 0.5 * p.wheel_separation
+    m_v, i_w = model.effective_mass, model.effective_inertia  # type: ignore[attr-defined]
+    return FirstOrderParams(
+        linear_time_constant=m_v * r * r / (2.0 * b_e), linear_gain=drive * r / b_e,
+        angular_time_constant=i_w * r * r / (2.0 * a * a * b_e), angular_gain=drive * r / (a * b_e),
+        wheel_radius=r, wheel_separation=p.wheel_separation, mass=m_v, inertia=i_w)

@@ -1,0 +1,110 @@
+# Copyright 2026 mr_dynamics developers
+# SPDX-License-Identifier: Apache-2.0
+"""Unicycle: the kinematic model of the course module (reference §8.7).
+
+State ``[x, y, yaw, left_wheel_angle, right_wheel_angle]`` [m, m, rad, rad, rad]; inputs
+``(v, omega)`` [m/s, rad/s], applied instantly (no inertia)::
+
+    dx/dt = v cos(yaw),  dy/dt = v sin(yaw),  dyaw/dt = omega,
+    dθ_l/dt = (v - a omega)/r,  dθ_r/dt = (v + a omega)/r
+
+The twist and wheel speeds are the input's, so ``body_twist``, ``wheel_speeds`` and
+``kinetic_energy`` need ``u``. ``mass`` and ``inertia`` only serve the energy report.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ._common import wheel_radius_field, wheel_separation_field
+from .base import FloatArray, Model
+from ..params import param, ParamsBase
+
+
+@dataclasses.dataclass(frozen=True)
+class UnicycleParams(ParamsBase):
+    """Parameters of ``unicycle``."""
+
+    SECTION = 'unicycle'
+    wheel_radius: float = wheel_radius_field()
+    wheel_separation: float = wheel_separation_field()
+    max_linear_velocity: float = param(math.inf, 'm/s', 'saturation of |v|', gt=0.0,
+                                       allow_inf=True)
+    max_angular_velocity: float = param(math.inf, 'rad/s', 'saturation of |omega|', gt=0.0,
+                                        allow_inf=True)
+    mass: float = param(4.0, 'kg', 'mass, for the kinetic-energy report only', ge=0.0)
+    inertia: float = param(0.0558, 'kg·m²', 'yaw inertia, for the kinetic-energy report only',
+                           ge=0.0)
+
+
+def _need_input(u: FloatArray | None, what: str) -> FloatArray:
+    if u is None:
+        raise ValueError(f'unicycle: {what} needs the input u = (v, omega): the model is '
+                         'kinematic and has no velocity states')
+    return u
+
+
+class Unicycle(Model):
+    """Kinematic unicycle driven by (v, omega)."""
+
+    kind = 'unicycle'
+    Params = UnicycleParams
+    description = 'kinematic unicycle, inputs (v, omega)'
+    state_names = ('x', 'y', 'yaw', 'left_wheel_angle', 'right_wheel_angle')
+    input_names = ('v', 'omega')
+    wheel_joint_names = ('left_wheel_joint', 'right_wheel_joint')
+
+    def __init__(self, params: UnicycleParams) -> None:
+        super().__init__(params)
+        self.half_track = 0.5 * params.wheel_separation
+
+    @property
+    def input_unit(self) -> str:
+        return 'm/s, rad/s'
+
+    def input_limits(self) -> tuple[FloatArray, FloatArray]:
+        hi = np.array([self.params.max_linear_velocity, self.params.max_angular_velocity])
+        return -hi, hi
+
+    def _saturated(self, u: FloatArray) -> tuple[float, float]:
+        vmax, wmax = self.params.max_linear_velocity, self.params.max_angular_velocity
+        return min(max(float(u[0]), -vmax), vmax), min(max(float(u[1]), -wmax), wmax)
+
+    def f(self, x: FloatArray, u: FloatArray) -> FloatArray:
+        v, w = self._saturated(u)
+        yaw = float(x[2])
+        r, a = self.params.wheel_radius, self.half_track
+        return np.array([v * math.cos(yaw), v * math.sin(yaw), w, (v - a * w) / r,
+                         (v + a * w) / r])
+
+    def body_twist(self, x: FloatArray, u: FloatArray | None = None) -> tuple[float, float, float]:
+        v, w = self._saturated(_need_input(u, 'body_twist'))
+        return v, 0.0, w
+
+    def wheel_speeds(self, x: FloatArray, u: FloatArray | None = None) -> FloatArray:
+        v, w = self._saturated(_need_input(u, 'wheel_speeds'))
+        r, a = self.params.wheel_radius, self.half_track
+        return np.array([(v - a * w) / r, (v + a * w) / r])
+
+    def wheel_positions(self, x: FloatArray) -> FloatArray:
+        return np.asarray(x[3:5], dtype=float)
+
+    def kinetic_energy(self, x: FloatArray, u: FloatArray | None = None) -> float:
+        v, w = self._saturated(_need_input(u, 'kinetic_energy'))
+        return 0.5 * self.params.mass * v * v + 0.5 * self.params.inertia * w * w
+
+    def power(self, x: FloatArray, u: FloatArray) -> tuple[float, float]:
+        return 0.0, 0.0
+
+
+def exact_step(x: FloatArray, v: float, omega: float, dt: float) -> FloatArray:
+    """Closed-form pose after ``dt`` at constant (v, omega) (reference §8.7); poses only."""
+    px, py, yaw = float(x[0]), float(x[1]), float(x[2])
+    if abs(omega * dt) < 1e-9:
+        return np.array([px + v * dt * math.cos(yaw), py + v * dt * math.sin(yaw), yaw])
+    k = v / omega
+    return np.array([px + k * (math.sin(yaw + omega * dt) - math.sin(yaw)),
+                     py - k * (math.cos(yaw + omega * dt) - math.cos(yaw)), yaw + omega * dt])

@@ -1,0 +1,49 @@
+# Copyright 2026 mr_dynamics developers
+# SPDX-License-Identifier: Apache-2.0
+"""Unicycle and first-order velocity models."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mr_dynamics import integrators, models
+from mr_dynamics.models.unicycle import exact_step
+
+
+@pytest.mark.parametrize('v, omega', [(0.5, 0.8), (0.3, 0.0), (-0.2, -1.5)])
+def test_unicycle_rk4_follows_the_exact_arc(v, omega):
+    robot = models.create('unicycle')
+    t, X = integrators.simulate(robot, robot.default_state(), [v, omega], 1e-3, 2.0)
+    expected = exact_step(robot.default_state(), v, omega, 2.0)
+    np.testing.assert_allclose(np.unwrap(X[:, 2])[-1], expected[2], atol=1e-12)
+    np.testing.assert_allclose(X[-1, :2], expected[:2], atol=1e-12)
+    a, r = 0.14, 0.05
+    np.testing.assert_allclose(X[-1, 3:], [(v - a * omega) * 2 / r, (v + a * omega) * 2 / r],
+                               atol=1e-10)
+
+
+def test_unicycle_needs_the_input_for_its_twist():
+    robot = models.create('unicycle', max_linear_velocity=0.4)
+    with pytest.raises(ValueError, match='kinematic'):
+        robot.body_twist(robot.default_state())
+    assert robot.body_twist(robot.default_state(), np.array([1.0, 0.2])) == (0.4, 0.0, 0.2)
+
+
+def test_first_order_step_response_reaches_63_percent_at_the_time_constant():
+    robot = models.create('first_order', linear_time_constant=0.05, linear_gain=0.5,
+                          angular_time_constant=0.1, angular_gain=2.0)
+    t, X = integrators.simulate(robot, robot.default_state(), [1.0, 0.5], 1e-3, 1.0)
+    assert X[50, 3] == pytest.approx(0.5 * (1 - math.exp(-1)), rel=1e-9)
+    assert X[100, 4] == pytest.approx(1.0 * (1 - math.exp(-1)), rel=1e-9)
+    assert X[-1, 3] == pytest.approx(0.5, rel=1e-6)
+
+
+def test_first_order_power_balance():
+    robot = models.create('first_order')
+    x, u = np.array([0, 0, 0, 0.3, -0.4, 0, 0]), np.array([0.7, 0.2])
+    dx = robot.f(x, u)
+    rate = robot.params.mass * x[3] * dx[3] + robot.params.inertia * x[4] * dx[4]
+    assert rate == pytest.approx(np.subtract(*robot.power(x, u)), rel=1e-12)
