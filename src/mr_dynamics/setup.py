@@ -24,7 +24,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'demo = mr_dynamics.tools.demo:main',
+            'simulator = mr_dynamics.nodes.simulator_node:main',
         ],
     },
 )

@@ -131,6 +131,13 @@ class Model:
         """Torque applied at each wheel axle [N·m] for state ``x`` and input ``u``."""
         return np.zeros(0)
 
+    def forward_kinematics(self, wheel_speeds: Sequence[float]) -> tuple[float, float, float]:
+        """Base twist (vx, vy, wz) a no-slip encoder model infers from wheel rates [rad/s].
+
+        Linear, so it also maps wheel-angle increments [rad] to body-frame pose increments.
+        """
+        raise NotImplementedError
+
     def motor_currents(self, x: FloatArray, u: FloatArray) -> FloatArray:
         """Motor armature currents [A] (empty without DC motors)."""
         return np.zeros(0)
@@ -149,6 +156,18 @@ class Model:
 
     def __repr__(self) -> str:
         return f'{type(self).__name__}({self.params!r})'
+
+
+class DifferentialWheels:
+    """Mixin: two wheels (left, right) at ±half_track from the base origin, rolling without slip."""
+
+    params: Any
+    half_track: float
+
+    def forward_kinematics(self, wheel_speeds: Sequence[float]) -> tuple[float, float, float]:
+        r, a = self.params.wheel_radius, self.half_track
+        w_l, w_r = float(wheel_speeds[0]), float(wheel_speeds[1])
+        return 0.5 * r * (w_l + w_r), 0.0, 0.5 * r * (w_r - w_l) / a
 
 
 class WheeledModel(Model):

@@ -29,7 +29,7 @@ import numpy as np
 
 from ._common import (actuator_field, motor_field, torque_field, wheel_radius_field,
                       wheel_separation_field)
-from .base import FloatArray, WheeledModel
+from .base import DifferentialWheels, FloatArray, WheeledModel
 from ..actuators import DCMotorParams, TorqueActuatorParams
 from ..friction import GRAVITY, smooth_sign
 from ..params import param, ParamsBase
@@ -58,7 +58,7 @@ class DiffDriveParams(ParamsBase):
     motor: DCMotorParams = motor_field()
 
 
-class DiffDrive(WheeledModel):
+class DiffDrive(DifferentialWheels, WheeledModel):
     """Differential drive, general Lagrange model with COG offset, wheel inertia, friction."""
 
     kind = 'diff_drive'

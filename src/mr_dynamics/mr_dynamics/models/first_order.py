@@ -22,7 +22,7 @@ import math
 import numpy as np
 
 from ._common import wheel_radius_field, wheel_separation_field
-from .base import FloatArray, Model
+from .base import DifferentialWheels, FloatArray, Model
 from ..params import param, ParamsBase
 
 
@@ -43,7 +43,7 @@ class FirstOrderParams(ParamsBase):
                            ge=0.0)
 
 
-class FirstOrder(Model):
+class FirstOrder(DifferentialWheels, Model):
     """First-order (v, ω) velocity response, e.g. an identified velocity-controlled base."""
 
     kind = 'first_order'

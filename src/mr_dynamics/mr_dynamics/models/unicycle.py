@@ -20,7 +20,7 @@ import math
 import numpy as np
 
 from ._common import wheel_radius_field, wheel_separation_field
-from .base import FloatArray, Model
+from .base import DifferentialWheels, FloatArray, Model
 from ..params import param, ParamsBase
 
 
@@ -47,7 +47,7 @@ def _need_input(u: FloatArray | None, what: str) -> FloatArray:
     return u
 
 
-class Unicycle(Model):
+class Unicycle(DifferentialWheels, Model):
     """Kinematic unicycle driven by (v, omega)."""
 
     kind = 'unicycle'

@@ -1,0 +1,73 @@
+# Copyright 2026 mr_dynamics developers
+# SPDX-License-Identifier: Apache-2.0
+"""Robot parameter files (ROS 2 ``--params-file`` YAML) to models, without ROS.
+
+A robot file holds one ``ros__parameters`` section (under ``/**`` or a node name) with a
+``model`` mapping (``kind`` plus the kind's parameters, nested ones as mappings) and the
+``joints`` list naming the wheel joints in the model's wheel order.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any, Mapping
+
+import yaml
+
+from . import models
+
+
+class ConfigError(ValueError):
+    """A bad robot file: the message names the file, the field and the problem."""
+
+
+def ros_parameters(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """The first ``ros__parameters`` mapping of a params file."""
+    try:
+        with open(path, encoding='utf-8') as stream:
+            document = yaml.safe_load(stream)
+    except (OSError, yaml.YAMLError) as err:
+        raise ConfigError(f'{path}: cannot read parameters: {err}'.replace('\n', ' ')) from None
+    if isinstance(document, Mapping):
+        for section in document.values():
+            if isinstance(section, Mapping) and isinstance(section.get('ros__parameters'),
+                                                           Mapping):
+                return dict(section['ros__parameters'])
+    raise ConfigError(f'{path}: no "<node or /**>: ros__parameters:" mapping found')
+
+
+def model_from_parameters(values: Mapping[str, Any], source: str = 'parameters'
+                          ) -> models.Model:
+    """Build the model from a ``model`` mapping (``kind`` + parameters)."""
+    spec = dict(values)
+    kind = spec.pop('kind', None)
+    if kind is None:
+        raise ConfigError(f'{source}: model.kind is missing; valid kinds: '
+                          f'{", ".join(models.KINDS)}')
+    try:
+        return models.create(kind, **spec)
+    except ValueError as err:
+        raise ConfigError(f'{source}: model: {err}') from None
+
+
+def joints_for(model: models.Model, joints: Any, source: str = 'parameters') -> tuple[str, ...]:
+    """Validated wheel joint names (default: the model's), one per wheel."""
+    if joints in (None, [], ()):
+        return model.wheel_joint_names
+    names = tuple(joints)
+    if (len(names) != len(model.wheel_joint_names) or len(set(names)) != len(names)
+            or not all(isinstance(n, str) and n for n in names)):
+        raise ConfigError(f'{source}: joints = {list(names)!r}: need '
+                          f'{len(model.wheel_joint_names)} distinct names, in the order '
+                          f'{list(model.wheel_joint_names)}')
+    return names
+
+
+def load_robot(path: str | os.PathLike[str]) -> tuple[models.Model, tuple[str, ...]]:
+    """(model, wheel joint names) from a robot file; ConfigError naming file and field."""
+    values = ros_parameters(path)
+    spec = values.get('model')
+    if not isinstance(spec, Mapping):
+        raise ConfigError(f'{path}: model: missing or not a mapping')
+    model = model_from_parameters(spec, str(path))
+    return model, joints_for(model, values.get('joints'), str(path))

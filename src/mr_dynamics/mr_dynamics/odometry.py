@@ -1,0 +1,53 @@
+# Copyright 2026 mr_dynamics developers
+# SPDX-License-Identifier: Apache-2.0
+"""Wheel-encoder dead reckoning, computed as a real robot's odometry is (no ROS).
+
+Each update takes the wheel angles, maps their increments through the model's no-slip forward
+kinematics to a body-frame motion (ds_x, ds_y, dyaw) and composes it along the exact arc, as
+diff_drive_controller's ``integrateExact``. When the model slips, odometry drifts from the truth.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+
+from .models.base import FloatArray, Model, wrap_angle
+
+
+class EncoderOdometry:
+    """Pose (x, y, yaw) in the odom frame and body twist from encoder readings."""
+
+    def __init__(self, model: Model, wheel_positions: Sequence[float],
+                 pose: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
+        self.model = model
+        self.reset(wheel_positions, pose)
+
+    def reset(self, wheel_positions: Sequence[float],
+              pose: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
+        """Restart from ``pose`` with the current encoder readings as reference."""
+        self.x, self.y, self.yaw = (float(p) for p in pose)
+        self._last = np.array(wheel_positions, dtype=float)
+
+    def update(self, wheel_positions: FloatArray) -> None:
+        """Integrate the motion since the previous readings [rad]."""
+        delta = np.asarray(wheel_positions, dtype=float) - self._last
+        self._last = np.array(wheel_positions, dtype=float)
+        dx, dy, dyaw = self.model.forward_kinematics(delta)
+        if abs(dyaw) < 1e-9:  # second-order midpoint heading, exact in the limit
+            c, s = math.cos(self.yaw + 0.5 * dyaw), math.sin(self.yaw + 0.5 * dyaw)
+            self.x += dx * c - dy * s
+            self.y += dx * s + dy * c
+        else:  # constant body twist over the interval: an exact circular arc
+            sin_d, cos_d = math.sin(dyaw), math.cos(dyaw)
+            fx, fy = (dx * sin_d + dy * (cos_d - 1.0)) / dyaw, (dx * (1.0 - cos_d) + dy * sin_d) / dyaw
+            c, s = math.cos(self.yaw), math.sin(self.yaw)
+            self.x += fx * c - fy * s
+            self.y += fx * s + fy * c
+        self.yaw = wrap_angle(self.yaw + dyaw)
+
+    def pose(self) -> tuple[float, float, float]:
+        """(x [m], y [m], yaw [rad]) in the odom frame."""
+        return self.x, self.y, self.yaw

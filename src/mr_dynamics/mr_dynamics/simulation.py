@@ -1,0 +1,143 @@
+# Copyright 2026 mr_dynamics developers
+# SPDX-License-Identifier: Apache-2.0
+"""A fixed-step simulation of one robot: held command, timeout, odometry, faults (no ROS).
+
+Sim time is exactly ``step * dt``. The command is held between updates (zero-order hold) and
+applied from the next step; one older than ``command_timeout`` is replaced by zeros. A step
+whose result is not finite is not taken: the simulation stops in a fault until :meth:`reset`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+
+from . import integrators
+from .models.base import FloatArray, Model
+from .odometry import EncoderOdometry
+
+
+class CommandError(ValueError):
+    """A rejected command; the message names the field and the value."""
+
+
+class Simulation:
+    """State, clock and command of one simulated robot."""
+
+    def __init__(self, model: Model, joint_names: Sequence[str], dt: float, method: str = 'rk4',
+                 command_timeout: float = 0.5,
+                 initial_pose: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
+        if not (dt > 0.0 and math.isfinite(dt)):
+            raise ValueError(f'dt = {dt!r}: must be a finite number > 0 [s]')
+        self.model = model
+        self.joint_names = tuple(joint_names)
+        self.dt = dt
+        self.dt_ns = int(round(dt * 1e9))
+        self.method = method
+        self._advance = integrators.stepper(method)
+        self.command_timeout_ns = int(round(command_timeout * 1e9))
+        self.initial_state = model.with_pose(model.default_state(), *initial_pose)
+        self.low, self.high = model.input_limits()
+        self.zero_input = np.zeros(len(model.input_names))
+        self.saturated_count = 0
+        self.fault = ''
+        self.odometry = EncoderOdometry(model, model.wheel_positions(self.initial_state),
+                                        initial_pose)
+        self.reset(reset_time=True)
+
+    # --- time and state -------------------------------------------------------------------
+    @property
+    def time_ns(self) -> int:
+        """Sim time [ns] = step × dt."""
+        return self.step_count * self.dt_ns
+
+    def reset(self, reset_time: bool = False) -> None:
+        """Back to the initial state; the held command and any fault are cleared."""
+        self.x = self.initial_state.copy()
+        if reset_time:
+            self.step_count = 0
+        self.command = self.zero_input.copy()
+        self.command_time_ns: int | None = None
+        self.fault = ''
+        self.odometry.reset(self.model.wheel_positions(self.x), self.model.pose(self.x))
+
+    def teleport(self, px: float, py: float, yaw: float, zero_velocity: bool) -> None:
+        """Set the true planar pose (and odometry to it), optionally stopping the robot."""
+        x = self.model.with_pose(self.x, px, py, yaw)
+        self.x = self.model.zero_velocity(x) if zero_velocity else x
+        self.odometry.reset(self.model.wheel_positions(self.x), (px, py, yaw))
+
+    def applied_input(self) -> FloatArray:
+        """The input the next step applies: the held command, or zeros once it is stale."""
+        if self.command_time_ns is None or \
+                self.time_ns - self.command_time_ns > self.command_timeout_ns:
+            return self.zero_input
+        return self.command
+
+    def step(self) -> bool:
+        """Advance one step; False (and ``fault`` set) if the result is not finite."""
+        if self.fault:
+            return False
+        x = self._advance(self.model.f, self.x, self.applied_input(), self.dt)
+        if not np.all(np.isfinite(x)):
+            bad = [n for n, v in zip(self.model.state_names, x) if not math.isfinite(v)]
+            self.fault = (f'state became non-finite at step {self.step_count + 1} '
+                          f'(t = {self.time_ns / 1e9:.3f} s): {", ".join(bad)}')
+            return False
+        self.x = self.model.wrap(x)
+        self.step_count += 1
+        self.odometry.update(self.model.wheel_positions(self.x))
+        return True
+
+    # --- commands ---------------------------------------------------------------------------
+    def command_names(self) -> tuple[str, ...]:
+        """Names that address the inputs: the wheel joints, or the input names if none."""
+        if len(self.joint_names) == len(self.model.input_names):
+            return self.joint_names
+        return self.model.input_names
+
+    def parse_command(self, values: Sequence[float], names: Sequence[str] = (),
+                      source: str = 'command') -> FloatArray:
+        """Input array from values (by name, or in order if ``names`` is empty).
+
+        Raises CommandError for unknown or repeated names, wrong lengths or non-finite values.
+        Named subsets update only those inputs of the held command.
+        """
+        order = self.command_names()
+        values = list(values)
+        if names:
+            if len(names) != len(values):
+                raise CommandError(f'{source}: {len(names)} names but {len(values)} values')
+            u = self.command.copy()
+            seen = set()
+            for name, value in zip(names, values):
+                if name not in order:
+                    raise CommandError(f'{source}: unknown joint {name!r}; joints: '
+                                       f'{", ".join(order)}')
+                if name in seen:
+                    raise CommandError(f'{source}: joint {name!r} given twice')
+                seen.add(name)
+                u[order.index(name)] = self._finite(value, f'{source}[{name}]')
+            return u
+        if len(values) != len(order):
+            raise CommandError(f'{source}: {len(values)} values, expected {len(order)} '
+                               f'({", ".join(order)})')
+        return np.array([self._finite(v, f'{source}[{n}]') for n, v in zip(order, values)])
+
+    @staticmethod
+    def _finite(value: float, where: str) -> float:
+        number = float(value)
+        if not math.isfinite(number):
+            raise CommandError(f'{where} = {value!r}: not a finite number')
+        return number
+
+    def hold(self, u: FloatArray, stamp_ns: int | None = None) -> int:
+        """Hold ``u`` (saturated at the input limits) from now; returns how many were clipped."""
+        clipped = np.clip(u, self.low, self.high)
+        count = int(np.count_nonzero(clipped != u))
+        self.saturated_count += count
+        self.command = clipped
+        self.command_time_ns = self.time_ns if stamp_ns is None else stamp_ns
+        return count
