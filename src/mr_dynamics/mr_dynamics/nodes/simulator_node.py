@@ -49,6 +49,7 @@ class SimulatorNode(Node):
     def __init__(self, args: list[str] | None = None) -> None:
         super().__init__('simulator', automatically_declare_parameters_from_overrides=True)
         self._lock = threading.RLock()
+        self._last_warned: dict[str, float] = {}
         self._stop = threading.Event()
         self._wake = threading.Event()
         self._read_parameters(args)
@@ -172,9 +173,16 @@ class SimulatorNode(Node):
             self._thread.join(timeout=2.0)
 
     # --- commands -------------------------------------------------------------------------
+    def _warn_throttled(self, message: str) -> None:
+        """Log ``message`` at most once per second per kind (the text before ' = ')."""
+        key, now = message.split(' = ')[0], time.monotonic()
+        if now - self._last_warned.get(key, -1e9) >= 1.0:
+            self._last_warned[key] = now
+            self.get_logger().warn(message)
+
     def _reject(self, message: str) -> None:
         self._counters['rejected_commands'] += 1
-        self.get_logger().warn(f'rejected {message}', throttle_duration_sec=1.0)
+        self._warn_throttled(f'rejected {message}')
 
     def _accept(self, values: Any, names: Any, source: str, stamp_ns: int = 0) -> None:
         with self._lock:
@@ -190,8 +198,7 @@ class SimulatorNode(Node):
             clipped = self.sim.hold(u)
         if clipped:
             self._counters['saturated_values'] += clipped
-            self.get_logger().warn(f'{source}: {clipped} value(s) saturated at the actuator '
-                                   'limits', throttle_duration_sec=1.0)
+            self._warn_throttled(f'{source}: {clipped} value(s) saturated at the actuator limits')
 
     def _input_mode(self) -> int:
         kind = getattr(getattr(self.sim.model, 'actuator', None), 'kind', 'torque')

@@ -1,0 +1,43 @@
+# Copyright 2026 mr_dynamics developers
+# SPDX-License-Identifier: Apache-2.0
+"""Fixtures for real-process tests: an rclpy test node and node processes."""
+
+from __future__ import annotations
+
+import itertools
+
+import pytest
+import rclpy
+
+from harness import Process
+
+_counter = itertools.count()
+
+
+@pytest.fixture(scope='session', autouse=True)
+def rclpy_context():
+    rclpy.init()
+    yield
+    rclpy.try_shutdown()
+
+
+@pytest.fixture
+def test_node():
+    node = rclpy.create_node(f'mr_test_{next(_counter)}')
+    yield node
+    node.destroy_node()
+
+
+@pytest.fixture
+def launch(ros_env, tmp_path):
+    """launch(name, *ros_args) starts a node process; all are stopped after the test."""
+    started = []
+
+    def start(name, *ros_args):
+        proc = Process(name, list(ros_args), ros_env, str(tmp_path), f'{name}_{len(started)}')
+        started.append(proc)
+        return proc
+
+    yield start
+    for proc in started:
+        proc.stop()
