@@ -261,3 +261,19 @@ def test_bad_parameter_file_exits_with_one_clear_line(launch, tmp_path, content,
     assert proc.proc.wait(20) == 2
     lines = [line for line in proc.output().splitlines() if 'error' in line]
     assert len(lines) == 1 and str(path) in lines[0] and expected in lines[0]
+
+
+def test_velocity_joint_commands_drive_the_wheel_speed_servo(launch, test_node):
+    start_lockstep(launch, 'vel', '-p', 'command_timeout:=100.0', '-p',
+                   'velocity_servo_gain:=1.0')
+    sim = Sim(test_node, 'vel')
+    joints = test_node.create_publisher(JointState, '/robot_joint_commands', 10)
+
+    def servoing():
+        joints.publish(JointState(name=list(sim_joints), velocity=[4.0, 6.0]))
+        return sim.step(0).state.wheel_effort[1] > 0
+
+    sim_joints = ('left_wheel_joint', 'right_wheel_joint')
+    spin_until(test_node, servoing)
+    state = sim.step(3000).state
+    np.testing.assert_allclose(state.wheel_velocity, [4.0, 6.0], rtol=0.02)

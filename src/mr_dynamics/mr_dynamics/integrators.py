@@ -79,6 +79,7 @@ def simulate(model: Model, x0: FloatArray, u: Union[FloatArray, InputFunction], 
     states = np.empty((n + 1, x.size))
     states[0] = x
     for k in range(n):
-        x = model.wrap(advance(model.f, x, np.asarray(u_of(t[k], x), dtype=float), dt))
+        x = model.wrap(advance(model.f, x, np.asarray(u_of(t[k], x), dtype=float), dt),
+                       in_place=True)
         states[k + 1] = x
     return t, states

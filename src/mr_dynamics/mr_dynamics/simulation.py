@@ -28,7 +28,8 @@ class Simulation:
 
     def __init__(self, model: Model, joint_names: Sequence[str], dt: float, method: str = 'rk4',
                  command_timeout: float = 0.5,
-                 initial_pose: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
+                 initial_pose: tuple[float, float, float] = (0.0, 0.0, 0.0),
+                 velocity_servo_gain: float = 0.0) -> None:
         if not (dt > 0.0 and math.isfinite(dt)):
             raise ValueError(f'dt = {dt!r}: must be a finite number > 0 [s]')
         self.model = model
@@ -42,6 +43,10 @@ class Simulation:
         self.low, self.high = model.input_limits()
         self.zero_input = np.zeros(len(model.input_names))
         self.saturated_count = 0
+        if not (velocity_servo_gain >= 0.0 and math.isfinite(velocity_servo_gain)):
+            raise ValueError(f'velocity_servo_gain = {velocity_servo_gain!r}: must be >= 0')
+        self.velocity_servo_gain = velocity_servo_gain
+        self._feedforward = self._velocity_feedforward()
         self.fault = ''
         self.odometry = EncoderOdometry(model, model.wheel_positions(self.initial_state),
                                         initial_pose)
@@ -60,6 +65,7 @@ class Simulation:
             self.step_count = 0
         self.command = self.zero_input.copy()
         self.command_time_ns: int | None = None
+        self.velocity_target: FloatArray | None = None
         self.fault = ''
         self.odometry.reset(self.model.wheel_positions(self.x), self.model.pose(self.x))
 
@@ -74,19 +80,48 @@ class Simulation:
         if self.command_time_ns is None or \
                 self.time_ns - self.command_time_ns > self.command_timeout_ns:
             return self.zero_input
+        if self.velocity_target is not None:
+            return self._servo(self.velocity_target)
         return self.command
+
+    # --- velocity servo ---------------------------------------------------------------------
+    @property
+    def accepts_velocity(self) -> bool:
+        """Whether wheel velocity commands are taken (a servo gain is set, inputs drive wheels)."""
+        return self.velocity_servo_gain > 0.0 and \
+            len(self.model.input_names) == len(self.model.wheel_joint_names) and \
+            hasattr(self.model, 'actuator')
+
+    def _velocity_feedforward(self) -> float:
+        """Input per rad/s that holds a wheel speed unloaded: the back-EMF for DC motors."""
+        motor = getattr(self.model, 'actuator', None)
+        return getattr(motor, '_emf', 0.0) if getattr(motor, 'kind', '') == 'dc_motor' else 0.0
+
+    def _servo(self, target: FloatArray) -> FloatArray:
+        """Wheel speed loop of a motor drive: u = K (ω* - ω) + k_ff ω*, saturated."""
+        speeds = self.model.wheel_speeds(self.x)
+        u = self.velocity_servo_gain * (target - speeds) + self._feedforward * target
+        return np.clip(u, self.low, self.high)
+
+    def hold_velocity(self, target: FloatArray) -> None:
+        """Servo the wheels to ``target`` [rad/s] from now (needs :attr:`accepts_velocity`)."""
+        if not self.accepts_velocity:
+            raise CommandError('velocity command: this robot has no velocity servo (set '
+                               'velocity_servo_gain > 0 on a wheeled model)')
+        self.velocity_target = np.array(target, dtype=float)
+        self.command_time_ns = self.time_ns
 
     def step(self) -> bool:
         """Advance one step; False (and ``fault`` set) if the result is not finite."""
         if self.fault:
             return False
         x = self._advance(self.model.f, self.x, self.applied_input(), self.dt)
-        if not np.all(np.isfinite(x)):
+        if not math.isfinite(x.sum()):  # any nan or inf makes the sum non-finite
             bad = [n for n, v in zip(self.model.state_names, x) if not math.isfinite(v)]
             self.fault = (f'state became non-finite at step {self.step_count + 1} '
                           f'(t = {self.time_ns / 1e9:.3f} s): {", ".join(bad)}')
             return False
-        self.x = self.model.wrap(x)
+        self.x = self.model.wrap(x, in_place=True)
         self.step_count += 1
         self.odometry.update(self.model.wheel_positions(self.x))
         return True
@@ -99,18 +134,18 @@ class Simulation:
         return self.model.input_names
 
     def parse_command(self, values: Sequence[float], names: Sequence[str] = (),
-                      source: str = 'command') -> FloatArray:
+                      source: str = 'command', base: FloatArray | None = None) -> FloatArray:
         """Input array from values (by name, or in order if ``names`` is empty).
 
         Raises CommandError for unknown or repeated names, wrong lengths or non-finite values.
-        Named subsets update only those inputs of the held command.
+        Named subsets update only those entries of ``base`` (default: the held command).
         """
         order = self.command_names()
         values = list(values)
         if names:
             if len(names) != len(values):
                 raise CommandError(f'{source}: {len(names)} names but {len(values)} values')
-            u = self.command.copy()
+            u = (base if base is not None else self.command).copy()
             seen = set()
             for name, value in zip(names, values):
                 if name not in order:
@@ -139,5 +174,6 @@ class Simulation:
         count = int(np.count_nonzero(clipped != u))
         self.saturated_count += count
         self.command = clipped
+        self.velocity_target = None
         self.command_time_ns = self.time_ns if stamp_ns is None else stamp_ns
         return count

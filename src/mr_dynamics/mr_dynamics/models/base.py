@@ -73,11 +73,11 @@ class Model:
         return ''
 
     # --- state bookkeeping --------------------------------------------------------------
-    def wrap(self, x: FloatArray) -> FloatArray:
-        """Copy of ``x`` with the yaw (and other wrapped angles) in [-π, π)."""
-        y = np.array(x, dtype=float)
+    def wrap(self, x: FloatArray, in_place: bool = False) -> FloatArray:
+        """``x`` (a copy unless ``in_place``) with the yaw and other wrapped angles in [-π, π)."""
+        y = x if in_place else np.array(x, dtype=float)
         for i in self.wrapped_indices:
-            y[i] = wrap_angle(y[i])
+            y[i] = wrap_angle(float(y[i]))
         return y
 
     def velocity_indices(self) -> tuple[int, ...]:
@@ -174,7 +174,7 @@ class WheeledModel(Model):
     """A model whose inputs drive wheels through an actuator (torque source or DC motor).
 
     Subclasses define the mechanical part: ``mech_state_names``, ``wheel_labels``,
-    ``_wheel_speeds(xm)``, ``_f_mech(xm, tau) -> list``, ``_kinetic_energy(xm)``,
+    ``_wheel_speeds(xm)``, ``_f_mech(xm, wheel_speeds, tau) -> list``, ``_kinetic_energy(xm)``,
     ``_dissipation(xm, tau)`` and ``mech_velocity_indices``; the actuator adds its inputs,
     limits and states. ``wheel_angle_indices`` locate the wheel angles in the state.
     """
@@ -212,8 +212,9 @@ class WheeledModel(Model):
 
     def f(self, x: FloatArray, u: FloatArray) -> FloatArray:
         xm, xa = self._split(x)
-        tau, dxa = self.actuator.torques(self._u(u), self._wheel_speeds(xm), xa)
-        return np.array(self._f_mech(xm, tau) + dxa)
+        wheels = self._wheel_speeds(xm)
+        tau, dxa = self.actuator.torques(self._u(u), wheels, xa)
+        return np.array(self._f_mech(xm, wheels, tau) + dxa)
 
     def velocity_indices(self) -> tuple[int, ...]:
         return self.mech_velocity_indices + tuple(range(self.n_mech, len(self.state_names)))
@@ -250,7 +251,8 @@ class WheeledModel(Model):
     def _wheel_speeds(self, xm: Sequence[float]) -> list[float]:
         raise NotImplementedError
 
-    def _f_mech(self, xm: Sequence[float], tau: Sequence[float]) -> list[float]:
+    def _f_mech(self, xm: Sequence[float], wheels: Sequence[float],
+                tau: Sequence[float]) -> list[float]:
         raise NotImplementedError
 
     def _kinetic_energy(self, xm: Sequence[float]) -> float:

@@ -92,9 +92,9 @@ class DiffDrive(DifferentialWheels, WheeledModel):
         beta, eps = self.params.viscous_friction, self.params.friction_smoothing
         return [beta * wi + self._breakaway * smooth_sign(wi, eps) for wi in wheel_speeds]
 
-    def _f_mech(self, xm: Sequence[float], tau: Sequence[float]) -> list[float]:
+    def _f_mech(self, xm: Sequence[float], wheels: Sequence[float],
+                tau: Sequence[float]) -> list[float]:
         _, _, yaw, v, w = xm[:5]
-        wheels = self._wheel_speeds(xm)
         f_l, f_r = self.resisting_torques(wheels)
         net_l, net_r = tau[0] - f_l, tau[1] - f_r
         r, a, mb = self.params.wheel_radius, self.half_track, self.mass_offset

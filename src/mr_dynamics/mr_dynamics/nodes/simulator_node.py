@@ -28,6 +28,7 @@ from std_srvs.srv import SetBool
 from tf2_msgs.msg import TFMessage
 
 from .. import config, integrators
+from ..models.base import yaw_quaternion
 from ..ros import conversions as conv
 from ..ros.params import declare, flatten, nested_parameters, params_files
 from ..simulation import CommandError, Simulation
@@ -103,8 +104,11 @@ class SimulatorNode(Node):
         self._check(len(p['initial_pose']) == 3, f'initial_pose = {list(p["initial_pose"])!r}: '
                     'need [x, y, yaw]')
         integrators.stepper(p['integrator'])
+        servo = declare(self, 'velocity_servo_gain', 0.0, 'wheel velocity servo gain for '
+                        'velocity joint commands [input unit per rad/s]; 0: velocity commands '
+                        'are rejected')
         self.sim = Simulation(model, joints, p['dt'], p['integrator'], p['timeout'],
-                              tuple(float(v) for v in p['initial_pose']))
+                              tuple(float(v) for v in p['initial_pose']), servo)
         self.mode, self.rtf = p['mode'], p['rtf']
         self.paused = self.mode == 'lockstep'
         self.publish_every = max(1, int(round(1.0 / (p['rate'] * p['dt']))))
@@ -133,6 +137,11 @@ class SimulatorNode(Node):
             raise config.ConfigError(message)
 
     def _make_interfaces(self) -> None:
+        self._odom_msg = conv.odometry_message(self.odom_frame, self.base_frame, self.pose_cov,
+                                               self.twist_cov)
+        self._truth_msg = conv.odometry_message(self.world_frame, self.base_frame, [0.0] * 6,
+                                                [0.0] * 6)
+        self._tf_msg = TFMessage(transforms=[conv.transform_from_odometry(self._odom_msg)])
         self._pub_clock = self.create_publisher(Clock, '/clock', 10)
         self._pub_odom = self.create_publisher(Odometry, 'odom', 10)
         self._pub_truth = self.create_publisher(Odometry, 'ground_truth', 10)
@@ -215,9 +224,21 @@ class SimulatorNode(Node):
                      conv.time_to_ns(msg.header.stamp))
 
     def _on_joint_command(self, msg: JointState) -> None:
+        if msg.velocity and self.sim.accepts_velocity:
+            with self._lock:
+                try:
+                    base = self.sim.velocity_target
+                    target = self.sim.parse_command(
+                        msg.velocity, tuple(msg.name), 'joint_command.velocity',
+                        base if base is not None else np.zeros(len(self.sim.joint_names)))
+                    self.sim.hold_velocity(target)
+                except (CommandError, ValueError, TypeError) as err:
+                    self._reject(str(err))
+            return
         if not msg.effort:
-            self._reject('joint command: no effort values (velocity and position joints are '
-                         'not simulated)')
+            self._reject('joint command: no effort values' + (
+                '' if self.sim.accepts_velocity else
+                ' (velocity commands need velocity_servo_gain > 0)'))
             return
         self._accept(msg.effort, msg.name, 'joint_command.effort')
 
@@ -325,6 +346,7 @@ class SimulatorNode(Node):
 
     # --- outputs --------------------------------------------------------------------------
     def _publish_outputs(self, force: bool = False) -> None:
+        """Publish what falls due at this step; messages nobody subscribes to are not built."""
         step = self.sim.step_count
         if self.publish_clock and (force or step % self.clock_every == 0):
             self._pub_clock.publish(Clock(clock=conv.sim_time(step, self.sim.dt_ns)))
@@ -334,19 +356,30 @@ class SimulatorNode(Node):
         stamp = conv.sim_time(step, sim.dt_ns)
         u = sim.applied_input()
         wheel_speeds = model.wheel_speeds(sim.x, u)
-        odom = conv.planar_odometry(stamp, self.odom_frame, self.base_frame, sim.odometry.pose(),
-                                    model.forward_kinematics(wheel_speeds), self.pose_cov,
-                                    self.twist_cov)
-        self._pub_odom.publish(odom)
-        if self.publish_tf:
-            self._pub_tf.publish(TFMessage(transforms=[conv.transform_from_odometry(odom)]))
-        joints = conv.joint_state(stamp, sim.joint_names, model.wheel_positions(sim.x),
-                                  wheel_speeds, self._efforts(u))
-        self._pub_joints.publish(joints)
-        if self._pub_hw is not None:
-            self._pub_hw.publish(joints)
-        self._pub_truth.publish(self._ground_truth(stamp, u))
-        self._pub_state.publish(self._robot_state())
+        if self._listened(self._pub_odom) or self.publish_tf:
+            px, py, yaw = sim.odometry.pose()
+            vx, vy, wz = model.forward_kinematics(wheel_speeds)
+            odom = conv.fill_odometry(self._odom_msg, stamp, (px, py, 0.0),
+                                      yaw_quaternion(yaw), (vx, vy, 0.0), (0.0, 0.0, wz))
+            self._pub_odom.publish(odom)
+            if self.publish_tf:
+                conv.fill_transform(self._tf_msg.transforms[0], odom)
+                self._pub_tf.publish(self._tf_msg)
+        hardware = self._pub_hw is not None and self._listened(self._pub_hw)
+        if hardware or self._listened(self._pub_joints):
+            joints = conv.joint_state(stamp, sim.joint_names, model.wheel_positions(sim.x),
+                                      wheel_speeds, self._efforts(u))
+            self._pub_joints.publish(joints)
+            if hardware:
+                self._pub_hw.publish(joints)
+        if self._listened(self._pub_truth):
+            self._pub_truth.publish(self._ground_truth(stamp, u))
+        if self._listened(self._pub_state):
+            self._pub_state.publish(self._robot_state())
+
+    @staticmethod
+    def _listened(publisher: Any) -> bool:
+        return publisher.get_subscription_count() > 0
 
     def _efforts(self, u: np.ndarray) -> np.ndarray:
         torques = self.sim.model.wheel_torques(self.sim.x, u)
@@ -354,12 +387,8 @@ class SimulatorNode(Node):
 
     def _ground_truth(self, stamp: Any, u: np.ndarray) -> Odometry:
         model, x = self.sim.model, self.sim.x
-        msg = Odometry()
-        msg.header.stamp, msg.header.frame_id = stamp, self.world_frame
-        msg.child_frame_id = self.base_frame
-        conv.set_pose(msg.pose.pose, *model.pose3d(x))
-        conv.set_twist(msg.twist.twist, *model.body_twist3d(x, u))
-        return msg
+        return conv.fill_odometry(self._truth_msg, stamp, *model.pose3d(x),
+                                  *model.body_twist3d(x, u))
 
     def _robot_state(self) -> RobotState:
         sim, model = self.sim, self.sim.model

@@ -12,8 +12,6 @@ from geometry_msgs.msg import Pose, Quaternion, TransformStamped, Twist
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 
-from ..models.base import yaw_quaternion
-
 
 def sim_time(step: int, dt_ns: int) -> Time:
     """builtin_interfaces/Time of ``step`` steps of ``dt_ns`` nanoseconds."""
@@ -39,19 +37,24 @@ def set_twist(msg: Twist, linear: Sequence[float], angular: Sequence[float]) -> 
     msg.angular.x, msg.angular.y, msg.angular.z = (float(v) for v in angular)
 
 
-def planar_odometry(stamp: Time, frame_id: str, child_frame_id: str,
-                    pose: tuple[float, float, float], twist: tuple[float, float, float],
-                    pose_covariance: Sequence[float], twist_covariance: Sequence[float]
-                    ) -> Odometry:
-    """nav_msgs/Odometry of a planar pose (x, y, yaw) and body twist (vx, vy, wz)."""
+def odometry_message(frame_id: str, child_frame_id: str, pose_covariance: Sequence[float],
+                     twist_covariance: Sequence[float]) -> Odometry:
+    """An Odometry with frames and covariance set, to be refilled by :func:`fill_odometry`."""
     msg = Odometry()
-    msg.header.stamp = stamp
     msg.header.frame_id = frame_id
     msg.child_frame_id = child_frame_id
-    set_pose(msg.pose.pose, (pose[0], pose[1], 0.0), yaw_quaternion(pose[2]))
-    set_twist(msg.twist.twist, (twist[0], twist[1], 0.0), (0.0, 0.0, twist[2]))
     msg.pose.covariance = diagonal_covariance(pose_covariance)
     msg.twist.covariance = diagonal_covariance(twist_covariance)
+    return msg
+
+
+def fill_odometry(msg: Odometry, stamp: Time, position: Sequence[float],
+                  quaternion: Sequence[float], linear: Sequence[float],
+                  angular: Sequence[float]) -> Odometry:
+    """Refill stamp, pose and body twist of an Odometry in place (frames, covariance kept)."""
+    msg.header.stamp = stamp
+    set_pose(msg.pose.pose, position, quaternion)
+    set_twist(msg.twist.twist, linear, angular)
     return msg
 
 
@@ -63,16 +66,19 @@ def diagonal_covariance(diagonal: Sequence[float]) -> list[float]:
     return cov
 
 
-def transform_from_odometry(odom: Odometry) -> TransformStamped:
-    """The TF transform header.frame_id -> child_frame_id carried by an Odometry."""
-    tf = TransformStamped()
+def fill_transform(tf: TransformStamped, odom: Odometry) -> TransformStamped:
+    """Refill ``tf`` with the transform header.frame_id -> child_frame_id an Odometry carries."""
     tf.header = odom.header
     tf.child_frame_id = odom.child_frame_id
-    p = odom.pose.pose.position
-    tf.transform.translation.x, tf.transform.translation.y, tf.transform.translation.z = \
-        p.x, p.y, p.z
+    p, t = odom.pose.pose.position, tf.transform.translation
+    t.x, t.y, t.z = p.x, p.y, p.z
     tf.transform.rotation = odom.pose.pose.orientation
     return tf
+
+
+def transform_from_odometry(odom: Odometry) -> TransformStamped:
+    """The TF transform header.frame_id -> child_frame_id carried by an Odometry."""
+    return fill_transform(TransformStamped(), odom)
 
 
 def joint_state(stamp: Time, names: Sequence[str], position: Sequence[float],

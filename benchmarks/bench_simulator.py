@@ -1,0 +1,154 @@
+#!/usr/bin/env python3
+# Copyright 2026 mr_dynamics developers
+# SPDX-License-Identifier: Apache-2.0
+"""Simulator benchmark: prints its figures, asserts nothing about speed.
+
+Runs the simulator as a real process (default robot, default publishing; this process
+subscribes to odom, /tf, joint_states, robot_state and diagnostics) and measures, after
+a warm-up: achieved real-time factor (sim time advanced / wall time), step overruns, CPU use
+of the process (share of one core, from /proc) and resident-memory growth; then the same in
+'fast' mode (as fast as possible); then the model step alone in-process. Each figure is the
+median over --repeats runs.
+
+    scripts/bench.sh benchmarks/bench_simulator.py --duration 60 --repeats 3
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import subprocess
+import sys
+import time
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from mr_dynamics_msgs.msg import RobotState
+from nav_msgs.msg import Odometry
+from rclpy.qos import QoSProfile
+from sensor_msgs.msg import JointState
+from tf2_msgs.msg import TFMessage
+
+from mr_dynamics import config, integrators
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+ROBOT = os.path.join(ROOT, 'config', 'robots', 'diff_drive.yaml')
+TICKS = os.sysconf('SC_CLK_TCK')
+PAGE = os.sysconf('SC_PAGE_SIZE')
+
+
+def proc_usage(pid: int) -> tuple[float, int]:
+    """(CPU seconds user+system, resident bytes) of a process."""
+    with open(f'/proc/{pid}/stat') as stream:
+        fields = stream.read().rsplit(')', 1)[1].split()
+    with open(f'/proc/{pid}/statm') as stream:
+        resident = int(stream.read().split()[1]) * PAGE
+    return (int(fields[11]) + int(fields[12])) / TICKS, resident
+
+
+def run_simulator(mode: str, extra: list[str], duration: float, warmup: float,
+                  node) -> dict[str, float]:
+    from ament_index_python.packages import get_package_prefix
+    exe = os.path.join(get_package_prefix('mr_dynamics'), 'lib', 'mr_dynamics', 'simulator')
+    proc = subprocess.Popen([exe, '--ros-args', '-r', '__ns:=/bench', '--params-file', ROBOT,
+                             '-p', f'mode:={mode}', *extra], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.STDOUT)
+    counters: dict[str, str] = {}
+    stamp = [0.0, 0.0]  # (wall time of receipt, sim time) of the latest robot_state
+
+    def on_diag(msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            if status.name.startswith('/bench/simulator'):
+                counters.clear()
+                counters.update({kv.key: kv.value for kv in status.values})
+
+    def on_state(msg: RobotState) -> None:
+        stamp[:] = time.monotonic(), msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+    subs = [node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 10),
+            node.create_subscription(RobotState, '/bench/robot_state', on_state, 10)]
+    # What a navigation stack listens to, so that these messages are really sent.
+    subs += [node.create_subscription(Odometry, '/bench/odom', lambda m: None, 10),
+             node.create_subscription(TFMessage, '/tf', lambda m: None, QoSProfile(depth=100)),
+             node.create_subscription(JointState, '/bench/joint_states', lambda m: None, 10)]
+
+    def spin_for(seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end or not counters or not stamp[0]:
+            rclpy.spin_once(node, timeout_sec=0.01)
+
+    def counter_snapshot() -> tuple[int, int]:
+        marker = counters.get('sim_time')
+        while counters.get('sim_time') == marker:  # wait for a fresh diagnostics message
+            rclpy.spin_once(node, timeout_sec=0.01)
+        return int(counters['step_overruns']), int(counters['steps'])
+
+    try:
+        spin_for(warmup)
+        over0, steps0 = counter_snapshot()
+        cpu0, rss0 = proc_usage(proc.pid)
+        wall0, sim0 = stamp
+        spin_for(duration)
+        wall1, sim1 = stamp
+        cpu1, rss1 = proc_usage(proc.pid)
+        over1, steps1 = counter_snapshot()
+    finally:
+        for sub in subs:
+            node.destroy_subscription(sub)
+        proc.send_signal(2)
+        proc.wait(10)
+    return {'rtf': (sim1 - sim0) / (wall1 - wall0),
+            'overrun_pct': 100.0 * (over1 - over0) / max(steps1 - steps0, 1),
+            'cpu_pct': 100.0 * (cpu1 - cpu0) / (wall1 - wall0),
+            'rss_growth_mb': (rss1 - rss0) / 1e6}
+
+
+CASES = [('realtime', 'realtime, defaults (/clock 1 kHz)', []),
+         ('fast', 'fast, defaults (/clock 1 kHz)', []),
+         ('fast', 'fast, all publishing at 100 Hz', ['-p', 'clock_publish_rate:=100.0'])]
+
+
+def model_step_us(repeats: int) -> float:
+    model, _ = config.load_robot(ROBOT)
+    x, u = model.default_state(), np.array([0.1, 0.12])
+    runs = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        for _ in range(20000):
+            x = integrators.step(model, x, u, 1e-3)
+        runs.append((time.perf_counter() - start) / 20000 * 1e6)
+    return statistics.median(runs)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--duration', type=float, default=60.0, help='measured window [s]')
+    parser.add_argument('--warmup', type=float, default=3.0, help='ignored start-up [s]')
+    parser.add_argument('--repeats', type=int, default=3, help='runs per figure (median)')
+    args = parser.parse_args()
+    rclpy.init()
+    node = rclpy.create_node('bench_simulator')
+    rows = []
+    for mode, label, extra in CASES:
+        runs = [run_simulator(mode, extra, args.duration, args.warmup, node)
+                for _ in range(args.repeats)]
+        rows.append((label, {k: statistics.median(r[k] for r in runs) for k in runs[0]}))
+    step = model_step_us(5)
+    node.destroy_node()
+    rclpy.shutdown()
+    print(f'simulator benchmark: diff_drive, dt = 1 ms RK4, odom/TF/joints/state at 100 Hz of '
+          f'sim time; {args.duration:g} s windows, median of {args.repeats}; '
+          f'{os.cpu_count()} cores')
+    print('| mode | real-time factor | step overruns | CPU (% of one core) | RSS growth |')
+    print('|---|---|---|---|---|')
+    for mode, r in rows:
+        print(f'| {mode} | {r["rtf"]:.4f} | {r["overrun_pct"]:.3f} % | {r["cpu_pct"]:.1f} % | '
+              f'{r["rss_growth_mb"]:+.2f} MB |')
+    print(f'model step alone (RK4, in-process): {step:.1f} µs median of 5 x 20000 steps')
+    sys.stdout.flush()
+
+
+if __name__ == '__main__':
+    main()
