@@ -82,6 +82,8 @@ class TorqueActuator:
                 s: Sequence[float]) -> tuple[list[float], list[float]]:
         """Wheel torques and actuator-state derivatives (none)."""
         lim = self.input_limit
+        if lim == math.inf:
+            return list(u), []
         return [min(max(ui, -lim), lim) for ui in u], []
 
     def power(self, u: Sequence[float], w: Sequence[float],

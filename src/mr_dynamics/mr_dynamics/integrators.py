@@ -35,7 +35,22 @@ def _rk4(f: Callable[[FloatArray, FloatArray], FloatArray], x: FloatArray, u: Fl
     return x + (dt / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
 
 
+def _euler_list(f: Callable[[list, list], list], x: list, u: list, dt: float) -> list:
+    return [xi + dt * ki for xi, ki in zip(x, f(x, u))]
+
+
+def _rk4_list(f: Callable[[list, list], list], x: list, u: list, dt: float) -> list:
+    half, sixth = 0.5 * dt, dt / 6.0
+    k1 = f(x, u)
+    k2 = f([a + half * b for a, b in zip(x, k1)], u)
+    k3 = f([a + half * b for a, b in zip(x, k2)], u)
+    k4 = f([a + dt * b for a, b in zip(x, k3)], u)
+    return [a + sixth * (b1 + 2.0 * (b2 + b3) + b4)
+            for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
+
+
 _STEPPERS = {'euler': _euler, 'rk4': _rk4}
+_LIST_STEPPERS = {'euler': _euler_list, 'rk4': _rk4_list}
 
 
 def stepper(method: str) -> Callable[..., FloatArray]:
@@ -46,14 +61,30 @@ def stepper(method: str) -> Callable[..., FloatArray]:
         raise ValueError(f'method = {method!r}: unknown; valid: {", ".join(METHODS)}') from None
 
 
+def model_stepper(model: Model, method: str) -> Callable[[FloatArray, FloatArray, float],
+                                                         FloatArray]:
+    """``advance(x, u, dt) -> x_next`` for ``model``: on plain lists when the model has
+    ``f_list`` (same arithmetic, several times less overhead for small systems)."""
+    stepper(method)  # validates the name
+    f_list = getattr(model, 'f_list', None)
+    if f_list is None:
+        array_step = _STEPPERS[method]
+        return lambda x, u, dt: array_step(model.f, np.asarray(x, dtype=float),
+                                           np.asarray(u, dtype=float), dt)
+    list_step = _LIST_STEPPERS[method]
+    return lambda x, u, dt: np.array(list_step(f_list, np.asarray(x, dtype=float).tolist(),
+                                               np.asarray(u, dtype=float).tolist(), dt))
+
+
 def step(model: Model | Callable[[FloatArray, FloatArray], FloatArray], x: FloatArray,
          u: FloatArray, dt: float, method: str = 'rk4') -> FloatArray:
     """State after one step of ``dt`` [s] from ``x`` with ``u`` held; no angle wrapping.
 
     ``model`` is a :class:`Model` or any ``f(x, u) -> dx/dt``.
     """
-    f = model.f if isinstance(model, Model) else model
-    return stepper(method)(f, np.asarray(x, dtype=float), np.asarray(u, dtype=float), dt)
+    if isinstance(model, Model):
+        return model_stepper(model, method)(x, u, dt)
+    return stepper(method)(model, np.asarray(x, dtype=float), np.asarray(u, dtype=float), dt)
 
 
 def simulate(model: Model, x0: FloatArray, u: Union[FloatArray, InputFunction], dt: float,
@@ -69,7 +100,7 @@ def simulate(model: Model, x0: FloatArray, u: Union[FloatArray, InputFunction], 
     n = int(round(t_end / dt))
     if n < 0:
         raise ValueError(f't_end = {t_end!r}: must be >= 0 [s]')
-    advance = stepper(method)
+    advance = model_stepper(model, method)
     x = np.asarray(x0, dtype=float).copy()
     if x.shape != (len(model.state_names),):
         raise ValueError(f'x0 has shape {x.shape}; {model.kind} has {len(model.state_names)} '
@@ -79,7 +110,6 @@ def simulate(model: Model, x0: FloatArray, u: Union[FloatArray, InputFunction], 
     states = np.empty((n + 1, x.size))
     states[0] = x
     for k in range(n):
-        x = model.wrap(advance(model.f, x, np.asarray(u_of(t[k], x), dtype=float), dt),
-                       in_place=True)
+        x = model.wrap(advance(x, np.asarray(u_of(t[k], x), dtype=float), dt), in_place=True)
         states[k + 1] = x
     return t, states

@@ -29,7 +29,7 @@ class Simulation:
     def __init__(self, model: Model, joint_names: Sequence[str], dt: float, method: str = 'rk4',
                  command_timeout: float = 0.5,
                  initial_pose: tuple[float, float, float] = (0.0, 0.0, 0.0),
-                 velocity_servo_gain: float = 0.0) -> None:
+                 velocity_servo_gain: float = 0.0, odometry_every: int = 1) -> None:
         if not (dt > 0.0 and math.isfinite(dt)):
             raise ValueError(f'dt = {dt!r}: must be a finite number > 0 [s]')
         self.model = model
@@ -37,7 +37,7 @@ class Simulation:
         self.dt = dt
         self.dt_ns = int(round(dt * 1e9))
         self.method = method
-        self._advance = integrators.stepper(method)
+        self._advance = integrators.model_stepper(model, method)
         self.command_timeout_ns = int(round(command_timeout * 1e9))
         self.initial_state = model.with_pose(model.default_state(), *initial_pose)
         self.low, self.high = model.input_limits()
@@ -46,6 +46,8 @@ class Simulation:
         if not (velocity_servo_gain >= 0.0 and math.isfinite(velocity_servo_gain)):
             raise ValueError(f'velocity_servo_gain = {velocity_servo_gain!r}: must be >= 0')
         self.velocity_servo_gain = velocity_servo_gain
+        #: Steps between encoder-odometry updates (a robot's odometry runs at its control rate).
+        self.odometry_every = max(1, int(odometry_every))
         self._feedforward = self._velocity_feedforward()
         self.fault = ''
         self.odometry = EncoderOdometry(model, model.wheel_positions(self.initial_state),
@@ -115,7 +117,7 @@ class Simulation:
         """Advance one step; False (and ``fault`` set) if the result is not finite."""
         if self.fault:
             return False
-        x = self._advance(self.model.f, self.x, self.applied_input(), self.dt)
+        x = self._advance(self.x, self.applied_input(), self.dt)
         if not math.isfinite(x.sum()):  # any nan or inf makes the sum non-finite
             bad = [n for n, v in zip(self.model.state_names, x) if not math.isfinite(v)]
             self.fault = (f'state became non-finite at step {self.step_count + 1} '
@@ -123,7 +125,8 @@ class Simulation:
             return False
         self.x = self.model.wrap(x, in_place=True)
         self.step_count += 1
-        self.odometry.update(self.model.wheel_positions(self.x))
+        if self.step_count % self.odometry_every == 0:
+            self.odometry.update(self.model.wheel_positions(self.x))
         return True
 
     # --- commands ---------------------------------------------------------------------------

@@ -203,18 +203,24 @@ class WheeledModel(Model):
         n = len(self.input_names)
         return np.full(n, -lim), np.full(n, lim)
 
+    @staticmethod
+    def _values(a: FloatArray) -> list[float]:
+        return a.tolist() if isinstance(a, np.ndarray) else [float(v) for v in a]
+
     def _split(self, x: FloatArray) -> tuple[list[float], list[float]]:
-        values = x.tolist() if isinstance(x, np.ndarray) else list(x)
+        values = self._values(x)
         return values[:self.n_mech], values[self.n_mech:]
 
-    def _u(self, u: FloatArray) -> list[float]:
-        return u.tolist() if isinstance(u, np.ndarray) else list(u)
-
     def f(self, x: FloatArray, u: FloatArray) -> FloatArray:
-        xm, xa = self._split(x)
+        return np.array(self.f_list(self._values(x), self._values(u)))
+
+    def f_list(self, x: list[float], u: list[float]) -> list[float]:
+        """:meth:`f` on plain lists of floats (the fast path of the fixed-step integrators)."""
+        n = self.n_mech
+        xm = x[:n]
         wheels = self._wheel_speeds(xm)
-        tau, dxa = self.actuator.torques(self._u(u), wheels, xa)
-        return np.array(self._f_mech(xm, wheels, tau) + dxa)
+        tau, dxa = self.actuator.torques(u, wheels, x[n:])
+        return self._f_mech(xm, wheels, tau) + dxa
 
     def velocity_indices(self) -> tuple[int, ...]:
         return self.mech_velocity_indices + tuple(range(self.n_mech, len(self.state_names)))
@@ -227,11 +233,11 @@ class WheeledModel(Model):
 
     def wheel_torques(self, x: FloatArray, u: FloatArray) -> FloatArray:
         xm, xa = self._split(x)
-        return np.array(self.actuator.torques(self._u(u), self._wheel_speeds(xm), xa)[0])
+        return np.array(self.actuator.torques(self._values(u), self._wheel_speeds(xm), xa)[0])
 
     def motor_currents(self, x: FloatArray, u: FloatArray) -> FloatArray:
         xm, xa = self._split(x)
-        return np.array(self.actuator.currents(self._u(u), self._wheel_speeds(xm), xa))
+        return np.array(self.actuator.currents(self._values(u), self._wheel_speeds(xm), xa))
 
     def kinetic_energy(self, x: FloatArray, u: FloatArray | None = None) -> float:
         return self._kinetic_energy(self._split(x)[0])
@@ -242,7 +248,7 @@ class WheeledModel(Model):
 
     def power(self, x: FloatArray, u: FloatArray) -> tuple[float, float]:
         xm, xa = self._split(x)
-        w, uu = self._wheel_speeds(xm), self._u(u)
+        w, uu = self._wheel_speeds(xm), self._values(u)
         supplied, actuator_loss = self.actuator.power(uu, w, xa)
         tau, _ = self.actuator.torques(uu, w, xa)
         return supplied, actuator_loss + self._dissipation(xm, tau)

@@ -95,12 +95,17 @@ class DiffDrive(DifferentialWheels, WheeledModel):
     def _f_mech(self, xm: Sequence[float], wheels: Sequence[float],
                 tau: Sequence[float]) -> list[float]:
         _, _, yaw, v, w = xm[:5]
-        f_l, f_r = self.resisting_torques(wheels)
-        net_l, net_r = tau[0] - f_l, tau[1] - f_r
+        w_l, w_r = wheels
+        beta, stick = self.params.viscous_friction, self._breakaway
+        net_l, net_r = tau[0] - beta * w_l, tau[1] - beta * w_r
+        if stick:  # Coulomb + rolling resistance, tanh-smoothed (as resisting_torques)
+            eps = self.params.friction_smoothing
+            net_l -= stick * math.tanh(w_l / eps)
+            net_r -= stick * math.tanh(w_r / eps)
         r, a, mb = self.params.wheel_radius, self.half_track, self.mass_offset
         v_dot = ((net_l + net_r) / r + mb * w * w) / self.effective_mass
         w_dot = (a * (net_r - net_l) / r - mb * v * w) / self.effective_inertia
-        return [v * math.cos(yaw), v * math.sin(yaw), w, v_dot, w_dot, wheels[0], wheels[1]]
+        return [v * math.cos(yaw), v * math.sin(yaw), w, v_dot, w_dot, w_l, w_r]
 
     def _kinetic_energy(self, xm: Sequence[float]) -> float:
         v, w = xm[3], xm[4]

@@ -4,6 +4,7 @@
 
 from __future__ import annotations
 
+import gc
 import os
 import signal
 import sys
@@ -107,11 +108,12 @@ class SimulatorNode(Node):
         servo = declare(self, 'velocity_servo_gain', 0.0, 'wheel velocity servo gain for '
                         'velocity joint commands [input unit per rad/s]; 0: velocity commands '
                         'are rejected')
+        self.publish_every = max(1, int(round(1.0 / (p['rate'] * p['dt']))))
         self.sim = Simulation(model, joints, p['dt'], p['integrator'], p['timeout'],
-                              tuple(float(v) for v in p['initial_pose']), servo)
+                              tuple(float(v) for v in p['initial_pose']), servo,
+                              odometry_every=self.publish_every)
         self.mode, self.rtf = p['mode'], p['rtf']
         self.paused = self.mode == 'lockstep'
-        self.publish_every = max(1, int(round(1.0 / (p['rate'] * p['dt']))))
         self.clock_every = max(1, int(round(1.0 / (p['clock_rate'] * p['dt']))))
         prefix = declare(self, 'tf_frame_prefix', '', 'prefix of the odom and base frames '
                          '(multi-robot), e.g. robot1/')
@@ -165,7 +167,13 @@ class SimulatorNode(Node):
         self._diag_timer = self.create_timer(1.0, self._publish_diagnostics)
 
     def start(self) -> None:
-        """Start the simulation loop thread."""
+        """Start the simulation loop thread.
+
+        A short GIL switch interval lets the loop thread take the interpreter back promptly
+        after each sleep, and freezing the start-up objects keeps garbage collection short.
+        """
+        sys.setswitchinterval(2e-4)
+        gc.freeze()
         m = self.sim.model
         self.get_logger().info(
             f'{m.kind} ({m.actuator.kind if hasattr(m, "actuator") else "no actuator"}), inputs '
