@@ -25,6 +25,7 @@ setup(
     entry_points={
         'console_scripts': [
             'simulator = mr_dynamics.nodes.simulator_node:main',
+            'cmd_vel_bridge = mr_dynamics.nodes.cmd_vel_bridge_node:main',
         ],
     },
 )

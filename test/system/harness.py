@@ -68,6 +68,13 @@ def spin_until(node: Node, predicate: Callable[[], Any], timeout: float = 10.0) 
     raise AssertionError(f'timed out after {timeout} s waiting for {predicate}')
 
 
+def spin_for(node: Node, seconds: float) -> None:
+    """Spin ``node`` for ``seconds`` of wall time."""
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.01)
+
+
 _warm: set[int] = set()
 
 

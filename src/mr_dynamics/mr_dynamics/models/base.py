@@ -119,6 +119,14 @@ class Model:
         vx, vy, wz = self.body_twist(x, u)
         return (vx, vy, 0.0), (0.0, 0.0, wz)
 
+    def twist_rate(self, x: FloatArray, u: FloatArray) -> tuple[float, float, float]:
+        """Time derivative of :meth:`body_twist` (dvx/dt, dvy/dt, dwz/dt) under input ``u``.
+
+        The default reads it from ``f`` the way ``body_twist`` reads the state, which holds
+        whenever the twist components are states; kinematic models raise ValueError.
+        """
+        return self.body_twist(self.f(x, u))
+
     def wheel_speeds(self, x: FloatArray, u: FloatArray | None = None) -> FloatArray:
         """Wheel spin rates [rad/s], in the order of ``wheel_joint_names``."""
         return np.zeros(0)

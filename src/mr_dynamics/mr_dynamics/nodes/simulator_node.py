@@ -5,8 +5,6 @@
 from __future__ import annotations
 
 import gc
-import os
-import signal
 import sys
 import threading
 import time
@@ -17,9 +15,6 @@ from mr_dynamics_msgs.msg import RobotState, WheelCommand
 from mr_dynamics_msgs.srv import Reset, SetPose, Step
 from nav_msgs.msg import Odometry
 import numpy as np
-import rclpy
-from rclpy.executors import ExternalShutdownException
-from rclpy.signals import SignalHandlerOptions
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -31,18 +26,12 @@ from tf2_msgs.msg import TFMessage
 from .. import config, integrators
 from ..models.base import yaw_quaternion
 from ..ros import conversions as conv
-from ..ros.params import declare, flatten, nested_parameters, params_files
+from ..ros.params import declare, model_from_node
+from ..ros.runner import run
 from ..simulation import CommandError, Simulation
 
 MODES = ('realtime', 'fast', 'lockstep')
 TF_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
-
-
-def default_robot_file() -> str:
-    """The installed config/robots/diff_drive.yaml (the default robot)."""
-    from ament_index_python.packages import get_package_share_directory
-    return os.path.join(get_package_share_directory('mr_dynamics'), 'config', 'robots',
-                        'diff_drive.yaml')
 
 
 class SimulatorNode(Node):
@@ -64,22 +53,7 @@ class SimulatorNode(Node):
 
     # --- set-up ---------------------------------------------------------------------------
     def _read_parameters(self, args: list[str] | None) -> None:
-        source = ', '.join(params_files(args)) or 'parameters'
-        robot_file = declare(self, 'robot_file', '', 'robot YAML used when no model.* '
-                             'parameters are given (default: the installed diff_drive.yaml)')
-        spec = nested_parameters(self, 'model')
-        if not spec:
-            source = robot_file or default_robot_file()
-            values = config.ros_parameters(source)
-            spec = values.get('model', {})
-            if not self.has_parameter('joints') and 'joints' in values:
-                self.declare_parameter('joints', values['joints'])
-        model = config.model_from_parameters(spec, source)
-        for name, value in flatten({'kind': model.kind, **model.params.to_dict()},
-                                   'model').items():
-            declare(self, name, value, 'model parameter (read at start-up)')
-        joints = config.joints_for(model, declare(self, 'joints', list(model.wheel_joint_names),
-                                                  'wheel joint names, in model order'), source)
+        model, joints, _ = model_from_node(self, args)
         p = {
             'dt': declare(self, 'dt', 0.001, 'integration step [s]'),
             'integrator': declare(self, 'integrator', 'rk4', 'integration method: euler | rk4'),
@@ -450,29 +424,6 @@ class SimulatorNode(Node):
         self._pub_diag.publish(array)
 
 
-def _interrupt(signum: int, frame: Any) -> None:
-    raise KeyboardInterrupt
-
-
 def main(args: list[str] | None = None) -> None:
     """Entry point of ``ros2 run mr_dynamics simulator``."""
-    # Own SIGINT/SIGTERM handling: stop the loop thread before the context shuts down.
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, _interrupt)
-    node = None
-    try:
-        try:
-            node = SimulatorNode(args)
-        except ValueError as err:  # ConfigError included: one line, then exit
-            print(f'[simulator] error: {err}', file=sys.stderr)
-            sys.exit(2)
-        node.start()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.stop()
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run('simulator', SimulatorNode, args)

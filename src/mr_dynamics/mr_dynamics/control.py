@@ -1,0 +1,199 @@
+# Copyright 2026 mr_dynamics developers
+# SPDX-License-Identifier: Apache-2.0
+"""Model-based velocity control: body-twist references to wheel inputs (no ROS).
+
+The controller inverts the body-frame model (course module; reference §8.9). Every wheeled
+model's twist rate is affine in its inputs, d(twist)/dt = A(x) u + c(x) (torques; or voltages
+through quasi-static DC motors), so A and c are read off ``Model.twist_rate`` at u = 0 and at
+unit inputs, and the input for a desired twist rate a_d is the minimum-norm solution of
+A u = a_d - c. That one step is computed-torque feed-forward, Coriolis/COG terms and friction
+compensation at once. With desired rates a_d = dν_ref/dt + K (ν_ref - ν) + K_i ∫(ν_ref - ν), the
+velocity error obeys a first-order (PI: second-order) law set by the gains, whatever the mass.
+Inputs beyond the actuator limits are scaled down together (keeping the curvature) and the
+integrator stops while they are (anti-windup).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Sequence
+
+import numpy as np
+
+from . import models
+from .models.base import FloatArray, Model
+
+AXES = ('linear.x', 'linear.y', 'angular.z')
+
+
+@dataclasses.dataclass(frozen=True)
+class AxisLimits:
+    """diff_drive_controller-style limits of one twist axis; NaN disables a limit."""
+
+    max_velocity: float = math.nan
+    min_velocity: float = math.nan      # NaN: -max_velocity
+    max_acceleration: float = math.nan  # speeding up [unit/s²]
+    max_deceleration: float = math.nan  # slowing down; NaN: max_acceleration
+
+    def clamp_velocity(self, value: float) -> float:
+        """``value`` within [min_velocity, max_velocity]."""
+        high = self.max_velocity
+        low = -high if math.isnan(self.min_velocity) else self.min_velocity
+        if not math.isnan(high):
+            value = min(value, high)
+        if not math.isnan(low):
+            value = max(value, low)
+        return value
+
+    def rate_limit(self, current: float, target: float) -> float:
+        """Largest allowed |d/dt| moving from ``current`` toward ``target`` (inf: none)."""
+        slowing = abs(target) < abs(current) or target * current < 0.0
+        limit = self.max_deceleration if slowing else self.max_acceleration
+        if slowing and math.isnan(limit):
+            limit = self.max_acceleration
+        return math.inf if math.isnan(limit) else limit
+
+
+class TwistReference:
+    """The reference twist: follows the commanded one within velocity and acceleration limits."""
+
+    def __init__(self, limits: Sequence[AxisLimits]) -> None:
+        self.limits = tuple(limits)
+        self.value = np.zeros(3)
+        self.rate = np.zeros(3)
+
+    def reset(self, twist: Sequence[float]) -> None:
+        """Start from ``twist`` (e.g. the robot's current one) at rest rate."""
+        self.value = np.array(twist, dtype=float)
+        self.rate = np.zeros(3)
+
+    def update(self, target: Sequence[float], dt: float) -> None:
+        """Advance ``dt`` [s] toward ``target``; ``rate`` is the feed-forward d(ref)/dt."""
+        for i, limits in enumerate(self.limits):
+            goal = limits.clamp_velocity(float(target[i]))
+            gap = goal - self.value[i]
+            max_rate = limits.rate_limit(self.value[i], goal)
+            if math.isinf(max_rate) or abs(gap) <= max_rate * dt:
+                self.rate[i] = 0.0 if math.isinf(max_rate) else gap / dt
+                self.value[i] = goal
+            else:
+                self.rate[i] = math.copysign(max_rate, gap)
+                self.value[i] += self.rate[i] * dt
+
+
+def quasi_static(model: Model) -> Model:
+    """``model`` with DC-motor inductance set to zero (voltage then acts on torque directly)."""
+    motor = getattr(model.params, 'motor', None)
+    if getattr(model.params, 'actuator', '') != 'dc_motor' or motor.armature_inductance == 0.0:
+        return model
+    params = model.params.to_dict()
+    params['motor']['armature_inductance'] = 0.0
+    return models.create(model.kind, **params)
+
+
+class InverseDynamicsController:
+    """Wheel inputs that make the robot track a body-twist reference (see module docstring)."""
+
+    def __init__(self, model: Model, gains: Sequence[float], integral_gains: Sequence[float]):
+        self.model = model
+        self.inverse = quasi_static(model)
+        self.n_inverse = len(self.inverse.state_names)
+        self.gains = np.array(gains, dtype=float)
+        self.integral_gains = np.array(integral_gains, dtype=float)
+        self.kinematic = 'v' in model.input_names  # unicycle: the inputs are the twist
+        self.low, self.high = model.input_limits()
+        self.integral = np.zeros(3)
+        self.saturated = False
+        self.controllable = self._controllable_axes()
+
+    def _controllable_axes(self) -> FloatArray:
+        if self.kinematic:
+            return np.array([True, False, True])
+        a, _ = self.affine(self.inverse.default_state())
+        return np.any(np.abs(a) > 1e-12, axis=1)
+
+    def affine(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """(A, c) with twist_rate(x, u) = A u + c at state ``x`` of the inverse model."""
+        n = len(self.inverse.input_names)
+        zero = np.zeros(n)
+        c = np.array(self.inverse.twist_rate(x, zero))
+        columns = []
+        for i in range(n):
+            unit = zero.copy()
+            unit[i] = 1.0
+            columns.append(np.array(self.inverse.twist_rate(x, unit)) - c)
+        return np.column_stack(columns), c
+
+    def reset(self) -> None:
+        """Clear the integrator."""
+        self.integral = np.zeros(3)
+
+    def inputs_for_rate(self, x: FloatArray, rate: Sequence[float]) -> FloatArray:
+        """Minimum-norm inputs giving twist rate ``rate`` on the controllable axes."""
+        xi = np.asarray(x, dtype=float)[:self.n_inverse]
+        a, c = self.affine(xi)
+        rows = self.controllable
+        return np.linalg.lstsq(a[rows], (np.asarray(rate, dtype=float) - c)[rows],
+                               rcond=None)[0]
+
+    def compute(self, x: FloatArray, reference: FloatArray, reference_rate: FloatArray,
+                dt: float) -> FloatArray:
+        """Saturated inputs for state ``x``, reference twist and its rate; dt for the integral."""
+        if self.kinematic:
+            return np.clip(reference[[0, 2]], self.low, self.high)
+        twist = np.array(self.model.body_twist(x))
+        error = (reference - twist) * self.controllable
+        rate = reference_rate + self.gains * error + self.integral_gains * self.integral
+        u = self.inputs_for_rate(x, rate)
+        scale = _common_scale(u, self.low, self.high)
+        self.saturated = scale < 1.0
+        if not self.saturated:
+            self.integral += error * dt
+        return u * scale
+
+
+def _common_scale(u: FloatArray, low: FloatArray, high: FloatArray) -> float:
+    """Largest s <= 1 with s·u within [low, high] (limits symmetric about zero)."""
+    scale = 1.0
+    for ui, lo, hi in zip(u, low, high):
+        bound = hi if ui > 0 else -lo
+        if abs(ui) > bound:
+            scale = min(scale, bound / abs(ui))
+    return scale
+
+
+def actuator_authority(model: Model, axis: int) -> float:
+    """Largest twist rate on ``axis`` the actuators give from rest [m/s², rad/s²] (0: none)."""
+    controller = InverseDynamicsController(model, [0, 0, 0], [0, 0, 0])
+    if controller.kinematic or not controller.controllable[axis]:
+        return 0.0
+    a, _ = controller.affine(controller.inverse.default_state())
+    _, high = model.input_limits()
+    return float(np.sum(np.abs(a[axis]) * np.where(np.isfinite(high), high, 1e9)))
+
+
+MAX_GAIN = 50.0
+"""Default feedback gain [1/s]: a 20 ms velocity time constant, well inside the bandwidth a
+1 kHz loop with ~1 ms of transport delay allows (gain × delay = 0.05)."""
+
+
+def default_gain(model: Model, axis: int, speed_scale: float = 0.5) -> float:
+    """Feedback gain [1/s]: MAX_GAIN, or less when the actuators cannot give it × speed_scale."""
+    authority = actuator_authority(model, axis)
+    return float(np.clip(authority / speed_scale, 2.0, MAX_GAIN)) if authority else 0.0
+
+
+def with_default_acceleration(limits: AxisLimits, model: Model, axis: int,
+                              share: float = 0.9) -> AxisLimits:
+    """``limits`` whose unset (NaN) acceleration is ``share`` of the actuators' authority.
+
+    The robot cannot accelerate faster anyway; ramping the reference at a reachable rate keeps
+    the feed-forward honest and the integrator from winding up on a step command.
+    """
+    if not math.isnan(limits.max_acceleration):
+        return limits
+    authority = actuator_authority(model, axis)
+    if not authority or authority > 1e6:
+        return limits
+    return dataclasses.replace(limits, max_acceleration=share * authority)

@@ -1,0 +1,141 @@
+# Copyright 2026 mr_dynamics developers
+# SPDX-License-Identifier: Apache-2.0
+"""Closed loop over DDS: simulator + cmd_vel bridge processes, driven at 20 Hz as Nav2 does."""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+
+from geometry_msgs.msg import Twist, TwistStamped
+from harness import Latest, ROBOTS, spin_for, spin_until
+from mr_dynamics_msgs.msg import RobotState, WheelCommand
+import numpy as np
+import pytest
+import rclpy
+
+DIFF_DRIVE = os.path.join(ROBOTS, 'diff_drive.yaml')
+
+
+class Loop:
+    """A simulator and a bridge in namespace ``ns``, and the test side's topics."""
+
+    def __init__(self, launch, node, ns, robot=DIFF_DRIVE, bridge_args=(), stamped=False):
+        self.node, self.stamped = node, stamped
+        self.sim = launch('simulator', '-r', f'__ns:=/{ns}', '--params-file', robot)
+        extra = ['-p', 'enable_stamped_cmd_vel:=true'] if stamped else []
+        self.bridge = launch('cmd_vel_bridge', '-r', f'__ns:=/{ns}', '--params-file', robot,
+                             *extra, *bridge_args)
+        self.cmd = node.create_publisher(TwistStamped if stamped else Twist, f'/{ns}/cmd_vel', 10)
+        self.states, self.wheels = Latest(), Latest()
+        node.create_subscription(RobotState, f'/{ns}/robot_state', self.states, 100)
+        node.create_subscription(WheelCommand, f'/{ns}/wheel_commands', self.wheels, 100)
+        spin_until(node, lambda: self.states.last is not None, 15.0)
+        spin_until(node, lambda: self.cmd.get_subscription_count() > 0, 15.0)
+
+    def sim_time(self):
+        stamp = self.states.last.header.stamp
+        return stamp.sec + stamp.nanosec * 1e-9
+
+    def publish(self, vx=0.0, wz=0.0, vy=0.0, stamp=None):
+        twist = Twist()
+        twist.linear.x, twist.linear.y, twist.angular.z = float(vx), float(vy), float(wz)
+        if self.stamped:
+            msg = TwistStamped(twist=twist)
+            if stamp is not None:
+                msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(stamp * 1e9), 10**9)
+            self.cmd.publish(msg)
+        else:
+            self.cmd.publish(twist)
+
+    def drive(self, duration, command):
+        """Publish command(t) at 20 Hz for ``duration`` s of sim time; (t, vx, wz) samples."""
+        start, first = self.sim_time(), len(self.states.messages)
+        next_pub = 0.0
+        self.start = start
+        while self.sim_time() - start < duration:
+            now = time.monotonic()
+            if now >= next_pub:
+                vx, wz = command(self.sim_time() - start)
+                self.publish(vx, wz)
+                next_pub = now + 0.05
+            rclpy.spin_once(self.node, timeout_sec=0.005)
+        samples = [((m.header.stamp.sec + m.header.stamp.nanosec * 1e-9) - start,
+                    m.twist.linear.x, m.twist.angular.z) for m in self.states.messages[first:]]
+        return np.array(samples)
+
+
+def settle_time(t, values, target, tolerance):
+    """First time after which |values - target| stays within tolerance."""
+    outside = np.abs(values - target) > tolerance
+    last = np.nonzero(outside)[0]
+    return t[last[-1] + 1] if last.size else t[0]
+
+
+def test_diff_drive_steps_limits_and_timeout(launch, test_node):
+    loop = Loop(launch, test_node, 'cv1', bridge_args=[
+        '-p', 'linear.x.max_acceleration:=1.0', '-p', 'angular.z.max_acceleration:=2.0'])
+    samples = loop.drive(1.5, lambda t: (0.5, 0.0))
+    t, v, w = samples.T
+    start = t[np.argmax(v > 0.005)]
+    assert settle_time(t, v, 0.5, 0.01) - start < 0.5 + 0.15  # ramp at 1 m/s² plus margin
+    assert v.max() < 0.5 * 1.05
+    assert np.abs(w).max() < 0.01
+    samples = loop.drive(1.5, lambda t: (0.0, 1.0))  # pure rotation after the straight line
+    t, v, w = samples.T
+    assert settle_time(t, w, 1.0, 0.02) < 0.5 + 0.3 + 0.15  # 0.25 s braking v, 0.5 s ramp ω
+    assert w.max() < 1.0 * 1.05
+    assert abs(v[-1]) < 0.01
+    # Timeout: no more cmd_vel; the bridge brakes the robot to rest, then stops commanding.
+    spin_for(test_node, 2.5)
+    last = loop.states.last
+    assert abs(last.twist.linear.x) < 2e-3 and abs(last.twist.angular.z) < 2e-3
+    count = len(loop.wheels.messages)
+    spin_for(test_node, 0.5)
+    assert len(loop.wheels.messages) - count <= 1  # at most the final zero, in flight
+    assert loop.bridge.interrupt() == 0 and loop.sim.interrupt() == 0
+
+
+def test_figure_eight_is_tracked(launch, test_node):
+    loop = Loop(launch, test_node, 'cv2', bridge_args=['-p', 'publish_limited_velocity:=true'])
+    references = Latest()
+    test_node.create_subscription(TwistStamped, '/cv2/cmd_vel_out', references, 1000)
+
+    def command(t):
+        return 0.3, 0.8 * math.sin(2 * math.pi * t / 8.0)
+
+    samples = loop.drive(8.0, command)
+    t, v, w = samples.T
+    keep = t > 0.5  # after the start-up transient
+    # The command in force at each sample: the bridge's limited reference (cmd_vel_out, in
+    # sim time), i.e. the last 20 Hz command as the bridge holds it.
+    ref = np.array([(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 - loop.start,
+                     m.twist.linear.x,
+                     m.twist.angular.z) for m in references.messages])
+    index = np.searchsorted(ref[:, 0], t[keep] + 1e-9, side='right') - 1
+    held = ref[np.maximum(index, 0), 1:]
+    rms_v = math.sqrt(np.mean((v[keep] - held[:, 0]) ** 2))
+    rms_w = math.sqrt(np.mean((w[keep] - held[:, 1]) ** 2))
+    smooth = np.array([command(tk) for tk in t[keep]])  # for the record: vs the smooth path
+    rms_w_smooth = math.sqrt(np.mean((w[keep] - smooth[:, 1]) ** 2))
+    print(f'figure-eight RMS error vs the held reference: v {rms_v / 0.3:.2%} of 0.3 m/s, '
+          f'ω {rms_w / 0.8:.2%} of 0.8 rad/s (vs the smooth path: {rms_w_smooth / 0.8:.2%})')
+    assert rms_v < 0.02 * 0.3
+    assert rms_w < 0.02 * 0.8
+
+
+def test_twist_stamped_limits_and_bad_input(launch, test_node):
+    loop = Loop(launch, test_node, 'cv3', stamped=True,
+                bridge_args=['-p', 'linear.x.max_velocity:=0.2'])
+    samples = loop.drive(1.5, lambda t: (0.5, 0.0))  # zero stamps: "now"
+    assert samples[-1, 1] == pytest.approx(0.2, abs=0.004)  # the velocity limit holds
+    assert samples[:, 1].max() < 0.2 * 1.03
+    for _ in range(5):  # stale stamps (2 s old sim time) and NaN: rejected
+        loop.publish(-0.3, stamp=max(loop.sim_time() - 2.0, 1e-3))
+        loop.publish(math.nan)
+        spin_for(test_node, 0.05)
+    assert loop.states.last.twist.linear.x > 0.15  # still the last valid command
+    log = loop.bridge.output()
+    assert 'older than cmd_vel_timeout' in log and "linear.x = nan" in log
+    assert loop.bridge.alive()

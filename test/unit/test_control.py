@@ -1,0 +1,124 @@
+# Copyright 2026 mr_dynamics developers
+# SPDX-License-Identifier: Apache-2.0
+"""Inverse-dynamics velocity control (reference §8.9), offline against the models."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mr_dynamics import integrators, models
+from mr_dynamics.control import (AxisLimits, default_gain, InverseDynamicsController,
+                                 TwistReference, with_default_acceleration)
+
+RNG = np.random.default_rng(3)
+ROBOTS = [
+    ('diff_drive', {}),
+    ('diff_drive', {'cog_offset': 0.08, 'coulomb_friction': 0.02, 'rolling_resistance': 0.02}),
+    ('diff_drive', {'actuator': 'dc_motor'}),
+    ('diff_drive', {'actuator': 'dc_motor', 'motor': {'armature_inductance': 1e-3}}),
+    ('first_order', {}),
+]
+
+
+def controller_for(model, gain=20.0):
+    return InverseDynamicsController(model, [gain] * 3, [gain * gain / 4] * 3)
+
+
+@pytest.mark.parametrize('kind, params', ROBOTS)
+def test_unsaturated_inputs_reproduce_the_desired_twist_rate(kind, params):
+    model = models.create(kind, **params)
+    controller = controller_for(model)
+    low, high = model.input_limits()
+    for _ in range(10):
+        x = model.default_state()
+        x[3], x[4] = RNG.normal(scale=0.2), RNG.normal(scale=1.0)
+        rate = np.array([RNG.normal(), 0.0, RNG.normal(scale=3.0)])
+        u = controller.inputs_for_rate(x, rate)
+        assert np.all(low < u) and np.all(u < high)  # unsaturated
+        achieved = controller.inverse.twist_rate(x[:controller.n_inverse], u)
+        np.testing.assert_allclose(achieved, rate, atol=1e-9)
+
+
+def test_reference_model_formula_for_the_diff_drive():
+    """τ_r,l = (r/2)(F_d ± T_d/a), F_d = m_v v̇ - m b ω² + β_v v, T_d = I_ω ω̇ + m b v ω + β_ω ω."""
+    model = models.create('diff_drive', cog_offset=0.05)
+    x = model.default_state()
+    x[3], x[4] = 0.4, 1.5
+    v_dot, w_dot = 0.7, -2.0
+    r, a, beta, mb = 0.05, 0.14, 5e-3, 4.0 * 0.05
+    force = model.effective_mass * v_dot - mb * 1.5 ** 2 + 2 * beta / r ** 2 * 0.4
+    torque = model.effective_inertia * w_dot + mb * 0.4 * 1.5 + 2 * a * a * beta / r ** 2 * 1.5
+    expected = [r / 2 * (force - torque / a), r / 2 * (force + torque / a)]
+    u = controller_for(model).inputs_for_rate(x, [v_dot, 0.0, w_dot])
+    np.testing.assert_allclose(u, expected, rtol=1e-9)
+
+
+def closed_loop(model, target, limits, t_end=2.0, dt=1e-3):
+    controller = controller_for(model, default_gain(model, 0))
+    reference = TwistReference(limits)
+    x = model.default_state()
+    speeds = []
+    for _ in range(int(t_end / dt)):
+        reference.update(target, dt)
+        u = controller.compute(x, reference.value, reference.rate, dt)
+        x = model.wrap(integrators.step(model, x, u, dt))
+        speeds.append(model.body_twist(x))
+    return np.array(speeds)
+
+
+@pytest.mark.parametrize('kind, params', ROBOTS)
+def test_speed_step_follows_the_acceleration_limit_without_overshoot(kind, params):
+    model = models.create(kind, **params)
+    limits = [AxisLimits(max_acceleration=1.0), AxisLimits(), AxisLimits(max_acceleration=4.0)]
+    speeds = closed_loop(model, [0.5, 0.0, 1.0], limits)
+    t = np.arange(1, len(speeds) + 1) * 1e-3
+    reached = t[np.argmax(np.abs(speeds[:, 0] - 0.5) < 0.01)]
+    assert reached < 0.5 + 0.15  # the ramp takes 0.5 s
+    assert speeds[:, 0].max() < 0.5 * 1.05
+    assert speeds[-1, 0] == pytest.approx(0.5, abs=1e-3)
+    assert speeds[-1, 2] == pytest.approx(1.0, abs=1e-3)
+
+
+def test_saturation_scales_inputs_together_and_freezes_the_integrator():
+    model = models.create('diff_drive', torque={'effort_limit': 0.2})
+    controller = controller_for(model)
+    x = model.default_state()
+    u = controller.compute(x, np.array([2.0, 0.0, 1.0]), np.zeros(3), 1e-3)
+    assert controller.saturated and np.max(np.abs(u)) == pytest.approx(0.2)
+    free = controller.inputs_for_rate(x, 20.0 * np.array([2.0, 0.0, 1.0]))
+    np.testing.assert_allclose(u / u[1], free / free[1])  # same direction: curvature kept
+    assert not controller.integral.any()
+
+
+def test_limits_clamp_velocity_and_rate():
+    reference = TwistReference([AxisLimits(max_velocity=0.3, max_acceleration=1.0,
+                                           max_deceleration=2.0), AxisLimits(),
+                                AxisLimits(max_velocity=1.0, min_velocity=-0.5)])
+    for _ in range(1000):
+        reference.update([0.5, 0.2, -3.0], 1e-3)
+    assert reference.value.tolist() == pytest.approx([0.3, 0.2, -0.5])
+    reference.update([0.0, 0.0, 0.0], 0.01)
+    assert reference.value[0] == pytest.approx(0.3 - 0.02)  # decelerating at 2 m/s²
+    assert math.isinf(AxisLimits().rate_limit(0.0, 1.0))
+
+
+def test_default_gain_is_bounded_by_the_actuators():
+    weak = models.create('diff_drive', torque={'effort_limit': 0.01})
+    assert default_gain(models.create('diff_drive', torque={'effort_limit': 2.88}), 0) == 50.0
+    assert 2.0 <= default_gain(weak, 0) < 50.0
+    assert default_gain(models.create('diff_drive'), 1) == 0.0  # vy is not controllable
+
+
+def test_unset_acceleration_defaults_to_what_the_actuators_give():
+    model = models.create('diff_drive', torque={'effort_limit': 2.88})
+    limits = with_default_acceleration(AxisLimits(), model, 0)
+    authority = 2 * 2.88 / 0.05 / model.effective_mass  # both wheels at the torque limit
+    assert limits.max_acceleration == pytest.approx(0.9 * authority)
+    assert with_default_acceleration(AxisLimits(max_acceleration=1.0), model, 0) \
+        .max_acceleration == 1.0
+    assert math.isnan(with_default_acceleration(AxisLimits(), model, 1).max_acceleration)
+    unlimited = models.create('diff_drive')  # no torque limit: nothing to derive from
+    assert math.isnan(with_default_acceleration(AxisLimits(), unlimited, 0).max_acceleration)
