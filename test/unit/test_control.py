@@ -107,7 +107,7 @@ def test_limits_clamp_velocity_and_rate():
 
 def test_default_gain_is_bounded_by_the_actuators():
     weak = models.create('diff_drive', torque={'effort_limit': 0.01})
-    assert default_gain(models.create('diff_drive', torque={'effort_limit': 2.88}), 0) == 50.0
+    assert default_gain(models.create('diff_drive', torque={'effort_limit': 10.0}), 0) == 50.0
     assert 2.0 <= default_gain(weak, 0) < 50.0
     assert default_gain(models.create('diff_drive'), 1) == 0.0  # vy is not controllable
 
