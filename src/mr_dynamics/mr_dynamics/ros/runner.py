@@ -9,18 +9,24 @@ import sys
 from typing import Any, Callable, Sequence
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 
-def _interrupt(signum: int, frame: Any) -> None:
-    raise KeyboardInterrupt
+class _StopFlag:
+    """Set by SIGINT/SIGTERM; the spin loop checks it (no exception thrown into callbacks)."""
+
+    def __init__(self) -> None:
+        self.stopping = False
+
+    def __call__(self, signum: int, frame: Any) -> None:
+        self.stopping = True
 
 
 def run(name: str, make_node: Callable[[list[str] | None], Node],
         args: Sequence[str] | None = None) -> None:
-    """Init rclpy, build the node, spin until SIGINT/SIGTERM, shut down; exit code 0.
+    """Init rclpy, build the node, spin until SIGINT/SIGTERM (within 0.1 s), shut down; exit 0.
 
     A ValueError while building the node (a bad parameter or robot file) prints one line
     ``[name] error: ...`` and exits with code 2. Nodes may define ``start()`` (called before
@@ -29,18 +35,22 @@ def run(name: str, make_node: Callable[[list[str] | None], Node],
     args = list(args) if args is not None else None
     # Own SIGINT/SIGTERM handling, so that stop() runs before the context shuts down.
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    flag = _StopFlag()
     for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, _interrupt)
+        signal.signal(signum, flag)
     node = None
+    executor = SingleThreadedExecutor()
     try:
         try:
             node = make_node(args)
         except ValueError as err:
             print(f'[{name}] error: {err}', file=sys.stderr)
             sys.exit(2)
+        executor.add_node(node)
         if hasattr(node, 'start'):
             node.start()
-        rclpy.spin(node)
+        while not flag.stopping and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
@@ -48,4 +58,5 @@ def run(name: str, make_node: Callable[[list[str] | None], Node],
             if hasattr(node, 'stop'):
                 node.stop()
             node.destroy_node()
+        executor.shutdown()
         rclpy.try_shutdown()
