@@ -112,13 +112,14 @@ def test_default_gain_is_bounded_by_the_actuators():
     assert default_gain(models.create('diff_drive'), 1) == 0.0  # vy is not controllable
 
 
-def test_unset_acceleration_defaults_to_what_the_actuators_give():
+def test_unset_acceleration_defaults_to_nav2_capped_by_the_actuators():
     model = models.create('diff_drive', torque={'effort_limit': 2.88})
-    limits = with_default_acceleration(AxisLimits(), model, 0)
-    authority = 2 * 2.88 / 0.05 / model.effective_mass  # both wheels at the torque limit
-    assert limits.max_acceleration == pytest.approx(0.9 * authority)
+    assert with_default_acceleration(AxisLimits(), model, 0).max_acceleration == 2.5
+    assert with_default_acceleration(AxisLimits(), model, 2).max_acceleration == 3.2
+    weak = models.create('diff_drive', torque={'effort_limit': 0.02})
+    authority = 2 * 0.02 / 0.05 / weak.effective_mass  # both wheels at the torque limit
+    assert with_default_acceleration(AxisLimits(), weak, 0).max_acceleration == \
+        pytest.approx(0.5 * authority)
     assert with_default_acceleration(AxisLimits(max_acceleration=1.0), model, 0) \
         .max_acceleration == 1.0
     assert math.isnan(with_default_acceleration(AxisLimits(), model, 1).max_acceleration)
-    unlimited = models.create('diff_drive')  # no torque limit: nothing to derive from
-    assert math.isnan(with_default_acceleration(AxisLimits(), unlimited, 0).max_acceleration)

@@ -9,8 +9,9 @@ unit inputs, and the input for a desired twist rate a_d is the minimum-norm solu
 A u = a_d - c. That one step is computed-torque feed-forward, Coriolis/COG terms and friction
 compensation at once. With desired rates a_d = dν_ref/dt + K (ν_ref - ν) + K_i ∫(ν_ref - ν), the
 velocity error obeys a first-order (PI: second-order) law set by the gains, whatever the mass.
-Inputs beyond the actuator limits are scaled down together (keeping the curvature) and the
-integrator stops while they are (anti-windup).
+Inputs beyond the actuator limits are scaled down together (keeping the curvature); the
+integrator runs only while the reference is settled and the inputs are not saturated
+(anti-windup).
 """
 
 from __future__ import annotations
@@ -120,9 +121,9 @@ class InverseDynamicsController:
         c = np.array(self.inverse.twist_rate(x, zero))
         columns = []
         for i in range(n):
-            unit = zero.copy()
-            unit[i] = 1.0
-            columns.append(np.array(self.inverse.twist_rate(x, unit)) - c)
+            probe = zero.copy()
+            probe[i] = min(1.0, 0.5 * self.high[i])  # inside the limits, where u acts linearly
+            columns.append((np.array(self.inverse.twist_rate(x, probe)) - c) / probe[i])
         return np.column_stack(columns), c
 
     def reset(self) -> None:
@@ -148,7 +149,10 @@ class InverseDynamicsController:
         u = self.inputs_for_rate(x, rate)
         scale = _common_scale(u, self.low, self.high)
         self.saturated = scale < 1.0
-        if not self.saturated:
+        # Conditional integration: the integral corrects steady-state errors only; during a
+        # reference ramp the feed-forward acts, and while saturated it would wind up.
+        settled = not np.any(reference_rate)
+        if settled and not self.saturated:
             self.integral += error * dt
         return u * scale
 
@@ -184,16 +188,23 @@ def default_gain(model: Model, axis: int, speed_scale: float = 0.5) -> float:
     return float(np.clip(authority / speed_scale, 2.0, MAX_GAIN)) if authority else 0.0
 
 
-def with_default_acceleration(limits: AxisLimits, model: Model, axis: int,
-                              share: float = 0.9) -> AxisLimits:
-    """``limits`` whose unset (NaN) acceleration is ``share`` of the actuators' authority.
+DEFAULT_ACCELERATION = (2.5, 2.5, 3.2)
+"""Default acceleration limits of (linear.x, linear.y, angular.z) [m/s², m/s², rad/s²]: those of
+Nav2's velocity_smoother, which ROS users tune against."""
 
-    The robot cannot accelerate faster anyway; ramping the reference at a reachable rate keeps
-    the feed-forward honest and the integrator from winding up on a step command.
+
+def with_default_acceleration(limits: AxisLimits, model: Model, axis: int,
+                              share: float = 0.5) -> AxisLimits:
+    """``limits`` whose unset (NaN) acceleration is Nav2's default, capped at ``share`` of the
+    actuators' authority (a weak robot gets what it can do, with headroom for feedback).
+
+    A finite ramp keeps the feed-forward smooth: a 20 Hz command step then spreads over several
+    1 ms ticks, so one late wheel command cannot throw the robot past its reference.
     """
     if not math.isnan(limits.max_acceleration):
         return limits
     authority = actuator_authority(model, axis)
-    if not authority or authority > 1e6:
+    if not authority:
         return limits
-    return dataclasses.replace(limits, max_acceleration=share * authority)
+    return dataclasses.replace(limits, max_acceleration=min(DEFAULT_ACCELERATION[axis],
+                                                            share * authority))

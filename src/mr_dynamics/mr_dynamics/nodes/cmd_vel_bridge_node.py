@@ -4,6 +4,7 @@
 
 from __future__ import annotations
 
+from collections import deque
 import math
 import sys
 import time
@@ -41,7 +42,8 @@ class CmdVelBridge(Node):
         for i, axis in enumerate(AXES):
             limits.append(with_default_acceleration(AxisLimits(*(float(declare(
                 self, f'{axis}.{name}', math.nan, f'{axis} {name.replace("_", " ")} (NaN: '
-                'none; an unset acceleration is 90 % of what the actuators give) '
+                'none; an unset acceleration is Nav2 velocity_smoother\'s 2.5 m/s², 3.2 rad/s², at most '
+                'half what the actuators give) '
                 '[m/s, rad/s, /s]')) for name in (
                     'max_velocity', 'min_velocity', 'max_acceleration', 'max_deceleration'))),
                 model, i))
@@ -63,6 +65,10 @@ class CmdVelBridge(Node):
         self._x: np.ndarray | None = None
         self._x_ns = 0
         self._u = np.zeros(len(model.input_names))
+        self._sent: deque[tuple[int, np.ndarray]] = deque()
+        self.delay_ns = int(declare(self, 'transport_delay', 0.001, 'time from sending a '
+                                    'wheel command to the simulator applying it, used to '
+                                    'predict the state between robot_state messages [s]') * 1e9)
         self._last_tick_ns: int | None = None
         self._active = False
         self._last_warned: dict[str, float] = {}
@@ -117,11 +123,20 @@ class CmdVelBridge(Node):
         self._x_ns = conv.time_to_ns(msg.header.stamp)
 
     # --- control --------------------------------------------------------------------------
+    def _input_at(self, t_ns: int) -> np.ndarray:
+        """The input the simulator applied at sim time t: the last one sent before t - delay."""
+        due = t_ns - self.delay_ns
+        for sent_ns, u in reversed(self._sent):
+            if sent_ns <= due:
+                return u
+        return self._sent[0][1] if self._sent else self._u
+
     def _predicted_state(self, now_ns: int) -> np.ndarray:
-        """The last state received, advanced to now with the inputs this bridge sent."""
+        """The last state received, advanced to now by replaying the inputs this bridge sent
+        (each applied ``transport_delay`` after sending), in steps of at most 1 ms."""
         while self._x_ns < now_ns:
             dt_ns = min(now_ns - self._x_ns, 1_000_000)
-            self._x = self._predict(self._x, self._u, dt_ns * 1e-9)
+            self._x = self._predict(self._x, self._input_at(self._x_ns), dt_ns * 1e-9)
             self._x_ns += dt_ns
         return self._x
 
@@ -161,6 +176,9 @@ class CmdVelBridge(Node):
             self._pub_limited.publish(out)
 
     def _publish(self, now_ns: int) -> None:
+        self._sent.append((now_ns, self._u))
+        while self._sent and self._sent[0][0] < now_ns - 200_000_000:  # keep 0.2 s
+            self._sent.popleft()
         msg = WheelCommand(mode=self.mode, values=self._u.tolist())
         msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(now_ns, 1_000_000_000)
         self._pub.publish(msg)
