@@ -106,6 +106,7 @@ class InverseDynamicsController:
         self.low, self.high = model.input_limits()
         self.integral = np.zeros(3)
         self.saturated = False
+        self._pinv: FloatArray | None = None
         self.controllable = self._controllable_axes()
 
     def _controllable_axes(self) -> FloatArray:
@@ -130,23 +131,37 @@ class InverseDynamicsController:
         """Clear the integrator."""
         self.integral = np.zeros(3)
 
-    def inputs_for_rate(self, x: FloatArray, rate: Sequence[float]) -> FloatArray:
-        """Minimum-norm inputs giving twist rate ``rate`` on the controllable axes."""
+    def update_matrix(self, x: FloatArray) -> None:
+        """Re-linearise at ``x``: cache the pseudo-inverse of A (the input-to-twist-rate map).
+
+        A depends on the state only through the geometry (not at all for the diff drive), so
+        callers refresh it when a new measured state arrives, not at every tick.
+        """
+        a, _ = self.affine(np.asarray(x, dtype=float)[:self.n_inverse])
+        self._pinv = np.linalg.pinv(a[self.controllable])
+
+    def inputs_for_rate(self, x: FloatArray, rate: Sequence[float],
+                        fresh_matrix: bool = True) -> FloatArray:
+        """Minimum-norm inputs giving twist rate ``rate`` on the controllable axes.
+
+        ``fresh_matrix=False`` reuses the A of the last :meth:`update_matrix` and evaluates
+        only the drift c(x) (one model evaluation instead of n + 1).
+        """
         xi = np.asarray(x, dtype=float)[:self.n_inverse]
-        a, c = self.affine(xi)
-        rows = self.controllable
-        return np.linalg.lstsq(a[rows], (np.asarray(rate, dtype=float) - c)[rows],
-                               rcond=None)[0]
+        if fresh_matrix or self._pinv is None:
+            self.update_matrix(xi)
+        c = np.array(self.inverse.twist_rate(xi, np.zeros(len(self.inverse.input_names))))
+        return self._pinv @ (np.asarray(rate, dtype=float) - c)[self.controllable]
 
     def compute(self, x: FloatArray, reference: FloatArray, reference_rate: FloatArray,
-                dt: float) -> FloatArray:
+                dt: float, fresh_matrix: bool = True) -> FloatArray:
         """Saturated inputs for state ``x``, reference twist and its rate; dt for the integral."""
         if self.kinematic:
             return np.clip(reference[[0, 2]], self.low, self.high)
         twist = np.array(self.model.body_twist(x))
         error = (reference - twist) * self.controllable
         rate = reference_rate + self.gains * error + self.integral_gains * self.integral
-        u = self.inputs_for_rate(x, rate)
+        u = self.inputs_for_rate(x, rate, fresh_matrix)
         scale = _common_scale(u, self.low, self.high)
         self.saturated = scale < 1.0
         # Conditional integration: the integral corrects steady-state errors only; during a

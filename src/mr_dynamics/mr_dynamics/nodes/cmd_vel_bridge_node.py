@@ -14,6 +14,8 @@ from geometry_msgs.msg import Twist, TwistStamped
 from mr_dynamics_msgs.msg import RobotState, WheelCommand
 import numpy as np
 from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
 
 from .. import integrators
 from ..control import (AXES, AxisLimits, default_gain, InverseDynamicsController,
@@ -71,6 +73,7 @@ class CmdVelBridge(Node):
                                     'predict the state between robot_state messages [s]') * 1e9)
         self._last_tick_ns: int | None = None
         self._active = False
+        self._new_state = True
         self._last_warned: dict[str, float] = {}
         self._pub = self.create_publisher(WheelCommand, 'wheel_commands', 10)
         self._pub_limited = (self.create_publisher(TwistStamped, 'cmd_vel_out', 10) if declare(
@@ -79,7 +82,21 @@ class CmdVelBridge(Node):
         msg_type = TwistStamped if self.stamped else Twist
         self.create_subscription(msg_type, 'cmd_vel', self._on_cmd_vel, 10)
         self.create_subscription(RobotState, 'robot_state', self._on_state, 10)
-        self.create_timer(1.0 / self.rate, self._on_tick)
+        # On sim time the loop ticks on /clock itself (one callback per tick instead of a clock
+        # update plus a timer); on wall time, a timer.
+        self.period_ns = int(round(1e9 / self.rate))
+        self._next_tick_ns = 0
+        self._sim_now_ns = 0
+        self.sim_time = bool(self.get_parameter('use_sim_time').value)
+        if self.sim_time:
+            # This node reads /clock itself, so rclpy's own /clock subscription (a second
+            # Python callback per tick) is switched off; the node's clock then runs on wall time
+            # and is used for nothing but log stamps.
+            self._time_source.ros_time_is_active = False
+            self.create_subscription(Clock, '/clock', self._on_clock, QoSProfile(
+                depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+        else:
+            self.create_timer(1.0 / self.rate, lambda: self._on_tick(self._now_ns()))
         axes = [a for a, ok in zip(AXES, self.controller.controllable) if ok]
         self.get_logger().info(
             f'{model.kind}: cmd_vel ({msg_type.__name__}) -> wheel_commands '
@@ -95,7 +112,8 @@ class CmdVelBridge(Node):
             self.get_logger().warn(message)
 
     def _now_ns(self) -> int:
-        return self.get_clock().now().nanoseconds
+        """Now [ns]: the latest /clock on sim time, else the node's clock."""
+        return self._sim_now_ns if self.sim_time else self.get_clock().now().nanoseconds
 
     def _on_cmd_vel(self, msg: Any) -> None:
         twist, now = (msg.twist if self.stamped else msg), self._now_ns()
@@ -121,6 +139,7 @@ class CmdVelBridge(Node):
             return
         self._x = np.array(msg.state)
         self._x_ns = conv.time_to_ns(msg.header.stamp)
+        self._new_state = True  # re-linearise the inverse model at the next tick
 
     # --- control --------------------------------------------------------------------------
     def _input_at(self, t_ns: int) -> np.ndarray:
@@ -140,8 +159,13 @@ class CmdVelBridge(Node):
             self._x_ns += dt_ns
         return self._x
 
-    def _on_tick(self) -> None:
-        now = self._now_ns()
+    def _on_clock(self, msg: Clock) -> None:
+        now = self._sim_now_ns = conv.time_to_ns(msg.clock)
+        if now >= self._next_tick_ns:
+            self._next_tick_ns = now + self.period_ns - self.period_ns // 2  # tolerate jitter
+            self._on_tick(now)
+
+    def _on_tick(self, now: int) -> None:
         if self._x is None or now == 0:
             return
         dt = 0.0 if self._last_tick_ns is None else (now - self._last_tick_ns) * 1e-9
@@ -166,7 +190,9 @@ class CmdVelBridge(Node):
             self._publish(now)  # one last zero command, then stop commanding torque
             self._active = False
             return
-        self._u = self.controller.compute(x, self.reference.value, self.reference.rate, dt)
+        self._u = self.controller.compute(x, self.reference.value, self.reference.rate, dt,
+                                          fresh_matrix=self._new_state)
+        self._new_state = False
         self._publish(now)
         if self._pub_limited is not None:
             out = TwistStamped()

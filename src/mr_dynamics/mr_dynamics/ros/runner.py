@@ -24,6 +24,16 @@ class _StopFlag:
         self.stopping = True
 
 
+def make_executor() -> Any:
+    """rclpy's C++ EventsExecutor where available (several times less overhead per callback
+    than the Python executors, which matters at 1 kHz), else a SingleThreadedExecutor."""
+    try:
+        from rclpy.experimental import EventsExecutor
+    except ImportError:
+        return SingleThreadedExecutor()
+    return EventsExecutor()
+
+
 def run(name: str, make_node: Callable[[list[str] | None], Node],
         args: Sequence[str] | None = None) -> None:
     """Init rclpy, build the node, spin until SIGINT/SIGTERM (within 0.1 s), shut down; exit 0.
@@ -39,7 +49,7 @@ def run(name: str, make_node: Callable[[list[str] | None], Node],
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, flag)
     node = None
-    executor = SingleThreadedExecutor()
+    executor = make_executor()
     try:
         try:
             node = make_node(args)
