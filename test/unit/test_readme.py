@@ -32,7 +32,8 @@ def test_every_kind_and_parameter_is_documented(kind):
     text = readme()
     assert f'### `{kind}`' in text
     for row in describe(models.REGISTRY[kind].Params):
-        assert f'`{row["name"]}`' in text, row['name']
+        if row['kind'] != 'nested':  # torque.* and motor.*: the actuator tables
+            assert f'`{row["name"]}`' in text, row['name']
 
 
 def test_actuator_parameters_are_documented():
