@@ -141,3 +141,31 @@ def test_twist_stamped_limits_and_bad_input(launch, test_node):
     log = loop.bridge.output()
     assert 'older than cmd_vel_timeout' in log and "linear.x = nan" in log
     assert loop.bridge.alive()
+
+
+@pytest.mark.parametrize('robot', ['mecanum4.yaml', 'omni3.yaml'])
+def test_holonomic_strafe_moves_sideways_without_turning(launch, test_node, robot):
+    ns = robot.split('.')[0]
+    loop = Loop(launch, test_node, ns, robot=os.path.join(ROBOTS, robot))
+    start = time.monotonic()
+    while time.monotonic() - start < 2.0:  # 20 Hz strafe-left command for 2 s
+        loop.publish(0.0, 0.0, vy=0.3)
+        spin_for(test_node, 0.05)
+    state = loop.states.last
+    q = state.pose.orientation
+    yaw = 2 * math.atan2(q.z, q.w)
+    assert state.twist.linear.y == pytest.approx(0.3, abs=0.006)
+    assert abs(state.twist.linear.x) < 0.006
+    assert abs(math.degrees(yaw)) < 1.0
+    assert state.pose.position.y > 0.4 and abs(state.pose.position.x) < 0.01
+
+
+@pytest.mark.parametrize('robot', sorted(f for f in os.listdir(ROBOTS) if f.endswith('.yaml')))
+def test_every_robot_config_drives_straight_and_turns(launch, test_node, robot):
+    loop = Loop(launch, test_node, 'cfg_' + robot.split('.')[0],
+                robot=os.path.join(ROBOTS, robot))
+    samples = loop.drive(1.5, lambda t: (0.3, 0.0))
+    assert samples[-1, 1] == pytest.approx(0.3, abs=0.01) and abs(samples[-1, 2]) < 0.01
+    samples = loop.drive(1.5, lambda t: (0.2, 0.8))
+    assert samples[-1, 1] == pytest.approx(0.2, abs=0.01)
+    assert samples[-1, 2] == pytest.approx(0.8, abs=0.02)

@@ -39,7 +39,7 @@ def test_every_kind_implements_the_api(kind):
 
 
 def test_unknown_kind_lists_the_valid_ones():
-    with pytest.raises(ValueError, match='valid kinds: diff_drive, unicycle, first_order'):
+    with pytest.raises(ValueError, match='valid kinds: ' + ', '.join(models.KINDS)):
         models.create('tank')
 
 

@@ -29,6 +29,12 @@ def param(default: float, unit: str, description: str, *, gt: float | None = Non
     return dataclasses.field(default=default, metadata=meta)
 
 
+def vector(default: tuple[float, ...], unit: str, description: str) -> Any:
+    """Declare a fixed-length tuple of finite floats (e.g. wheel mounting angles)."""
+    meta = {'kind': 'vector', 'unit': unit, 'description': description, 'length': len(default)}
+    return dataclasses.field(default=tuple(default), metadata=meta)
+
+
 def choice(default: str, choices: tuple[str, ...], description: str) -> Any:
     """Declare a string parameter field restricted to ``choices``."""
     meta = {'kind': 'choice', 'choices': choices, 'description': description, 'unit': ''}
@@ -82,6 +88,8 @@ class ParamsBase:
                 if value not in meta['choices']:
                     raise ValueError(f'{owner}.{fld.name} = {value!r}: must be one of '
                                      f'{", ".join(meta["choices"])}')
+            elif meta.get('kind') == 'vector':
+                object.__setattr__(self, fld.name, _check_vector(owner, fld.name, value, meta))
             elif meta.get('kind') == 'nested':
                 object.__setattr__(self, fld.name, _as_nested(owner, fld.name, value, meta['cls']))
         self.validate()
@@ -122,6 +130,20 @@ class ParamsBase:
         return dataclasses.replace(self, **{n: float(v) for n, v in zip(names, vector)})
 
 
+def _check_vector(owner: str, name: str, value: Any, meta: Mapping[str, Any]
+                  ) -> tuple[float, ...]:
+    where, length = f'{owner}.{name}', meta['length']
+    try:
+        values = tuple(float(v) for v in value)
+    except (TypeError, ValueError):
+        raise ValueError(f'{where} = {value!r}: must be {length} finite numbers '
+                         f'[{meta["unit"]}]') from None
+    if len(values) != length or not all(math.isfinite(v) for v in values) or \
+            any(isinstance(v, bool) for v in value):
+        raise ValueError(f'{where} = {value!r}: must be {length} finite numbers [{meta["unit"]}]')
+    return values
+
+
 def _as_nested(owner: str, name: str, value: Any, cls: type) -> Any:
     if isinstance(value, cls):
         return value
@@ -140,7 +162,8 @@ def describe(cls: type[ParamsBase]) -> list[dict[str, Any]]:
         meta = fld.metadata
         default = (fld.default if fld.default is not dataclasses.MISSING
                    else fld.default_factory())  # type: ignore[misc]
-        rng = (_range_text(meta) if meta.get('kind') == 'number'
+        rng = (_range_text(meta) if meta.get('kind') == 'number' else
+               f'{meta["length"]} numbers' if meta.get('kind') == 'vector'
                else ' | '.join(meta.get('choices', ())))
         rows.append({'name': fld.name, 'default': default, 'unit': meta.get('unit', ''),
                      'description': meta.get('description', ''), 'range': rng,

@@ -15,10 +15,13 @@ from typing import Any
 from .base import FloatArray, Model, WheeledModel, wrap_angle, yaw_quaternion
 from .diff_drive import DiffDrive, DiffDriveParams
 from .first_order import FirstOrder, FirstOrderParams
+from .mecanum4 import Mecanum4, Mecanum4Params
+from .omni3 import Omni3, Omni3Params
 from .unicycle import Unicycle, UnicycleParams
 from ..friction import terrain as terrain_preset
 
-REGISTRY: dict[str, type[Model]] = {cls.kind: cls for cls in (DiffDrive, Unicycle, FirstOrder)}
+REGISTRY: dict[str, type[Model]] = {cls.kind: cls for cls in (
+    DiffDrive, Omni3, Mecanum4, Unicycle, FirstOrder)}
 """Model class by kind name."""
 
 KINDS: tuple[str, ...] = tuple(REGISTRY)
@@ -53,4 +56,5 @@ def create(kind: str, **params: Any) -> Model:
 
 __all__ = ['KINDS', 'REGISTRY', 'FloatArray', 'Model', 'WheeledModel', 'create', 'model_class',
            'wrap_angle', 'yaw_quaternion', 'DiffDrive', 'DiffDriveParams', 'FirstOrder',
-           'FirstOrderParams', 'Unicycle', 'UnicycleParams']
+           'FirstOrderParams', 'Mecanum4', 'Mecanum4Params', 'Omni3', 'Omni3Params', 'Unicycle',
+           'UnicycleParams']

@@ -1,0 +1,95 @@
+# Copyright 2026 mr_dynamics developers
+# SPDX-License-Identifier: Apache-2.0
+"""Shared dynamics of rigid bases on n driven wheels with ideal rollers (omni, mecanum).
+
+Body twist ν = (vx, vy, ω) at the centre of mass (= base_link), wheel rates ω_w = J ν with a
+constant n×3 Jacobian J (each wheel rolls without slip along its drive direction, its rollers
+turn freely across it). With wheel + rotor inertia I_0 and viscous friction β per wheel, body
+viscous friction D = diag(friction_x, friction_y, friction_yaw) and wheel torques τ, Lagrange's
+equations in the body frame are (reference §5 and §6)::
+
+    (diag(m, m, I) + I_0 JᵀJ) dν/dt = Jᵀ(τ - β ω_w) - D ν + [m ω vy, -m ω vx, 0]
+    dX/dt = vx cos φ - vy sin φ,  dY/dt = vx sin φ + vy cos φ,  dφ/dt = ω,  dθ_i/dt = ω_i
+"""
+
+from __future__ import annotations
+
+import math
+from typing import ClassVar, Sequence
+
+import numpy as np
+
+from .base import FloatArray, WheeledModel
+
+
+class HolonomicWheeledModel(WheeledModel):
+    """Base of omni3 and mecanum4: subclasses define ``wheel_labels`` and ``jacobian()``."""
+
+    pose_indices: ClassVar[tuple[int, int, int]] = (0, 1, 2)
+    mech_velocity_indices = (3, 4, 5)
+
+    #: Wheel name from its label: states '<name>_angle', joints '<name>_joint'.
+    wheel_name_format: ClassVar[str] = '{label}_wheel'
+
+    def __init_subclass__(cls, **kwargs: object) -> None:
+        super().__init_subclass__(**kwargs)
+        names = [cls.wheel_name_format.format(label=label) for label in cls.wheel_labels]
+        cls.mech_state_names = ('x', 'y', 'yaw', 'vx', 'vy', 'omega') + tuple(
+            f'{name}_angle' for name in names)
+        cls.wheel_angle_indices = tuple(range(6, 6 + len(names)))
+        cls.wheel_joint_names = tuple(f'{name}_joint' for name in names)
+
+    def jacobian(self) -> FloatArray:
+        """J with ω_w = J (vx, vy, ω) [rad/s per m/s, rad/s per rad/s]."""
+        raise NotImplementedError
+
+    def __init__(self, params: object) -> None:
+        super().__init__(params)
+        p = self.params
+        self.J = self.jacobian()
+        self.mass_matrix = np.diag([p.mass, p.mass, p.inertia]) + \
+            self.total_wheel_inertia * self.J.T @ self.J
+        self._j = self.J.tolist()
+        self._jt = self.J.T.tolist()
+        self._m_inv = np.linalg.inv(self.mass_matrix).tolist()
+        self._pinv = np.linalg.pinv(self.J)
+        self._body_friction = (p.friction_x, p.friction_y, p.friction_yaw)
+
+    def _wheel_speeds(self, xm: Sequence[float]) -> list[float]:
+        vx, vy, w = xm[3], xm[4], xm[5]
+        return [a * vx + b * vy + c * w for a, b, c in self._j]
+
+    def _f_mech(self, xm: Sequence[float], wheels: Sequence[float],
+                tau: Sequence[float]) -> list[float]:
+        yaw, vx, vy, w = xm[2], xm[3], xm[4], xm[5]
+        beta, m = self.params.viscous_friction, self.params.mass
+        net = [t - beta * wi for t, wi in zip(tau, wheels)]
+        dx, dy, dw = self._body_friction
+        force = [sum(j * n for j, n in zip(row, net)) for row in self._jt]
+        force[0] += m * w * vy - dx * vx
+        force[1] += -m * w * vx - dy * vy
+        force[2] -= dw * w
+        accel = [sum(a * f for a, f in zip(row, force)) for row in self._m_inv]
+        c, s = math.cos(yaw), math.sin(yaw)
+        return [vx * c - vy * s, vx * s + vy * c, w, *accel, *wheels]
+
+    def _kinetic_energy(self, xm: Sequence[float]) -> float:
+        nu = np.array(xm[3:6])
+        return 0.5 * float(nu @ self.mass_matrix @ nu)
+
+    def _dissipation(self, xm: Sequence[float], tau: Sequence[float]) -> float:
+        wheels = self._wheel_speeds(xm)
+        dx, dy, dw = self._body_friction
+        return (self.params.viscous_friction * sum(wi * wi for wi in wheels)
+                + dx * xm[3] ** 2 + dy * xm[4] ** 2 + dw * xm[5] ** 2)
+
+    def body_twist(self, x: FloatArray, u: FloatArray | None = None) -> tuple[float, float, float]:
+        return float(x[3]), float(x[4]), float(x[5])
+
+    def forward_kinematics(self, wheel_speeds: Sequence[float]) -> tuple[float, float, float]:
+        vx, vy, w = self._pinv @ np.asarray(wheel_speeds, dtype=float)
+        return float(vx), float(vy), float(w)
+
+    def inverse_kinematics(self, twist: Sequence[float]) -> FloatArray:
+        """Wheel rates [rad/s] that realise the body twist (vx, vy, ω) without slip."""
+        return self.J @ np.asarray(twist, dtype=float)

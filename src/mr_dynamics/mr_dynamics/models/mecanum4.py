@@ -1,0 +1,71 @@
+# Copyright 2026 mr_dynamics developers
+# SPDX-License-Identifier: Apache-2.0
+"""Four mecanum wheels (Tzafestas §3.6, De Villiers & Bright 2010; reference §6).
+
+Wheels front_left, front_right, rear_left, rear_right at (±l_x, ±l_y) with l_x = wheelbase/2,
+l_y = wheel_separation/2. Rollers at γ = -roller_angle on front_left/rear_right and
++roller_angle on front_right/rear_left (a left strafe turns front_left and rear_right
+backward). No-slip roller constraint: r ω_i = v_cx,i + tan γ_i v_cy,i with the contact velocity
+v_c,i = (vx - ω y_i, vy + ω x_i); at 45°, ω_w = (1/r) [[1, -1, -k], [1, 1, k], [1, 1, -k],
+[1, -1, k]] ν, k = l_x + l_y (Example 3.4). Dynamics: :mod:`mr_dynamics.models.holonomic`.
+
+State ``[x, y, yaw, vx, vy, omega, <wheel>_wheel_angle × 4]`` (+ motor currents); inputs
+``tau_front_left, tau_front_right, tau_rear_left, tau_rear_right`` [N·m] (or voltages).
+Steady translation without rotation: vx = r ΣF/… i.e. v = F r² / (4 β) for the strafe
+(textbook eq. 3.90 with μ_x = μ_y = 4β/r², μ_φ = 4k²β/r²).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ._common import actuator_field, motor_field, torque_field, wheel_radius_field
+from .base import FloatArray
+from .holonomic import HolonomicWheeledModel
+from ..actuators import DCMotorParams, TorqueActuatorParams
+from ..params import param, ParamsBase
+
+
+@dataclasses.dataclass(frozen=True)
+class Mecanum4Params(ParamsBase):
+    """Parameters of ``mecanum4`` (defaults: reference §6, an 8 kg mecanum base)."""
+
+    SECTION = 'mecanum4'
+    mass: float = param(8.0, 'kg', 'total mass m', gt=0.0)
+    inertia: float = param(0.25, 'kg·m²', 'yaw inertia about the centre I_z', gt=0.0)
+    wheel_radius: float = wheel_radius_field(0.05)
+    wheelbase: float = param(0.40, 'm', 'distance between front and rear axles (2 l_x)', gt=0.0)
+    wheel_separation: float = param(0.36, 'm', 'distance between left and right wheels (2 l_y)',
+                                    gt=0.0)
+    roller_angle: float = param(math.pi / 4, 'rad', 'roller axis angle to the wheel axis',
+                                gt=0.0, lt=math.pi / 2)
+    wheel_inertia: float = param(3e-4, 'kg·m²', 'spin inertia per wheel (plus reflected '
+                                 'rotor; dc_motor adds N²·motor.rotor_inertia)', ge=0.0)
+    viscous_friction: float = param(2e-3, 'N·m·s/rad', 'viscous friction β per wheel', ge=0.0)
+    friction_x: float = param(0.0, 'N·s/m', 'body viscous friction along x', ge=0.0)
+    friction_y: float = param(0.0, 'N·s/m', 'body viscous friction along y', ge=0.0)
+    friction_yaw: float = param(0.0, 'N·m·s/rad', 'body viscous friction about z', ge=0.0)
+    actuator: str = actuator_field()
+    torque: TorqueActuatorParams = torque_field()
+    motor: DCMotorParams = motor_field()
+
+
+class Mecanum4(HolonomicWheeledModel):
+    """Four-mecanum-wheel holonomic base driven by wheel torques."""
+
+    kind = 'mecanum4'
+    Params = Mecanum4Params
+    description = 'four mecanum wheels, holonomic (Tzafestas §3.6)'
+    wheel_labels = ('front_left', 'front_right', 'rear_left', 'rear_right')
+
+    def jacobian(self) -> FloatArray:
+        p = self.params
+        lx, ly, t = 0.5 * p.wheelbase, 0.5 * p.wheel_separation, math.tan(p.roller_angle)
+        rows = []
+        for (x, y), sign in zip(((lx, ly), (lx, -ly), (-lx, ly), (-lx, -ly)), (-1, 1, 1, -1)):
+            tan_gamma = sign * t
+            rows.append([1.0, tan_gamma, -y + tan_gamma * x])
+        return np.array(rows) / p.wheel_radius

@@ -1,0 +1,71 @@
+# Copyright 2026 mr_dynamics developers
+# SPDX-License-Identifier: Apache-2.0
+"""Three-wheel omnidirectional robot (Tzafestas §3.5; Watanabe 1998, Kalmar-Nagy; reference §5).
+
+Wheel i sits at robot_radius D from the centre at angle θ_i and rolls along (-sin θ_i, cos θ_i):
+r ω_i = -sin θ_i vx + cos θ_i vy + D ω. Default θ = (0, 2π/3, 4π/3), wheel 1 on +x. Dynamics:
+:mod:`mr_dynamics.models.holonomic` (the body-frame form of Watanabe's eq. 3.77 with k = 1). With
+``actuator: dc_motor`` and massless wheels it is the voltage-driven model of Example 3.2
+(Kalmar-Nagy): drive force α E_i - β_v r ω_i with α = η N K_t/(R_a r), β_v = N²(η K_t K_e/R_a +
+b_m)/r².
+
+State ``[x, y, yaw, vx, vy, omega, wheel_1..3 angles]`` (+ currents); inputs ``tau_1..3`` [N·m].
+Steady states: translation (Σu = 0) gives ω_i = u_i/β; rotation (equal u) ω = r u/(β D).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ._common import actuator_field, motor_field, torque_field, wheel_radius_field
+from .base import FloatArray
+from .holonomic import HolonomicWheeledModel
+from ..actuators import DCMotorParams, TorqueActuatorParams
+from ..params import param, ParamsBase, vector
+
+
+@dataclasses.dataclass(frozen=True)
+class Omni3Params(ParamsBase):
+    """Parameters of ``omni3`` (defaults: reference §5)."""
+
+    SECTION = 'omni3'
+    mass: float = param(3.0, 'kg', 'total mass m', gt=0.0)
+    inertia: float = param(0.05, 'kg·m²', 'yaw inertia about the centre I_v', gt=0.0)
+    wheel_radius: float = wheel_radius_field(0.03)
+    robot_radius: float = param(0.15, 'm', 'wheel distance from the centre D', gt=0.0)
+    wheel_angles: tuple[float, ...] = vector((0.0, 2 * math.pi / 3, 4 * math.pi / 3), 'rad',
+                                             'mounting angle θ_i of each wheel from +x')
+    wheel_inertia: float = param(2e-4, 'kg·m²', 'spin inertia per wheel (plus reflected '
+                                 'rotor; dc_motor adds N²·motor.rotor_inertia)', ge=0.0)
+    viscous_friction: float = param(1e-3, 'N·m·s/rad', 'viscous friction c per wheel', ge=0.0)
+    friction_x: float = param(0.0, 'N·s/m', 'body viscous friction along x', ge=0.0)
+    friction_y: float = param(0.0, 'N·s/m', 'body viscous friction along y', ge=0.0)
+    friction_yaw: float = param(0.0, 'N·m·s/rad', 'body viscous friction about z', ge=0.0)
+    actuator: str = actuator_field()
+    torque: TorqueActuatorParams = torque_field()
+    motor: DCMotorParams = motor_field()
+
+    def validate(self) -> None:
+        rank = np.linalg.matrix_rank(np.array([[-math.sin(t), math.cos(t), 1.0]
+                                               for t in self.wheel_angles]))
+        if rank < 3:
+            raise ValueError(f'omni3.wheel_angles = {self.wheel_angles!r}: the wheels must not '
+                             'make the base uncontrollable (rank 3 needed)')
+
+
+class Omni3(HolonomicWheeledModel):
+    """Three omni wheels at configurable angles: holonomic base driven by wheel torques."""
+
+    kind = 'omni3'
+    Params = Omni3Params
+    description = 'three-wheel omnidirectional robot (Tzafestas §3.5)'
+    wheel_labels = ('wheel_1', 'wheel_2', 'wheel_3')
+    wheel_name_format = '{label}'
+
+    def jacobian(self) -> FloatArray:
+        p = self.params
+        return np.array([[-math.sin(t), math.cos(t), p.robot_radius]
+                         for t in p.wheel_angles]) / p.wheel_radius
