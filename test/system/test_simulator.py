@@ -277,3 +277,21 @@ def test_velocity_joint_commands_drive_the_wheel_speed_servo(launch, test_node):
     spin_until(test_node, servoing)
     state = sim.step(3000).state
     np.testing.assert_allclose(state.wheel_velocity, [4.0, 6.0], rtol=0.02)
+
+
+def test_slip_robot_reports_slip_and_its_odometry_drifts_on_ice(launch, test_node, tmp_path):
+    robot = tmp_path / 'ice.yaml'
+    text = open(os.path.join(ROBOTS, 'diff_drive_slip.yaml')).read()
+    robot.write_text(text.replace('friction_coefficient: 0.75', 'friction_coefficient: 0.1'))
+    launch('simulator', '-r', '__ns:=/ice', '--params-file', str(robot), '-p', 'mode:=lockstep',
+           '-p', 'command_timeout:=100.0')
+    sim = Sim(test_node, 'ice')
+    sim.hold([1.5, 1.5])  # far beyond the grip on ice
+    state = sim.step(1000).state
+    assert len(state.slip_ratio) == 2 and state.slip_ratio[0] > 0.3
+    assert state.contact_force[0].x == pytest.approx(0.1 * state.contact_force[0].z, rel=0.05)
+    stamp = state.header.stamp
+    odom = spin_until(test_node, lambda: next((m for m in sim.odom.messages
+                                               if m.header.stamp == stamp), None))
+    # Encoders count the spinning wheels: odometry runs far ahead of the true pose.
+    assert odom.pose.pose.position.x > 3 * state.pose.position.x > 0

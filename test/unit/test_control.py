@@ -38,7 +38,7 @@ def test_unsaturated_inputs_reproduce_the_desired_twist_rate(kind, params):
         rate = np.array([RNG.normal(), 0.0, RNG.normal(scale=3.0)])
         u = controller.inputs_for_rate(x, rate)
         assert np.all(low < u) and np.all(u < high)  # unsaturated
-        achieved = controller.inverse.twist_rate(x[:controller.n_inverse], u)
+        achieved = controller.inverse.twist_rate(controller.inverse_state(x), u)
         np.testing.assert_allclose(achieved, rate, atol=1e-9)
 
 
@@ -123,3 +123,12 @@ def test_unset_acceleration_defaults_to_nav2_capped_by_the_actuators():
     assert with_default_acceleration(AxisLimits(max_acceleration=1.0), model, 0) \
         .max_acceleration == 1.0
     assert math.isnan(with_default_acceleration(AxisLimits(), model, 1).max_acceleration)
+
+
+def test_slip_robot_is_controlled_through_its_no_slip_equivalent():
+    model = models.create('diff_drive_slip', torque={'effort_limit': 2.88})
+    speeds = closed_loop(model, [0.3, 0.0, 0.5], [AxisLimits(max_acceleration=1.0),
+                                                    AxisLimits(),
+                                                    AxisLimits(max_acceleration=2.0)])
+    assert speeds[-1, 0] == pytest.approx(0.3, abs=3e-3)
+    assert speeds[-1, 2] == pytest.approx(0.5, abs=5e-3)

@@ -93,13 +93,27 @@ def quasi_static(model: Model) -> Model:
     return models.create(model.kind, **params)
 
 
+def control_model(model: Model) -> tuple[Model, list[int]]:
+    """The model the controller inverts, and which states of ``model`` are its states.
+
+    Models whose inputs act on the body only through slip (``diff_drive_slip``) name a no-slip
+    equivalent with ``no_slip_equivalent()``; DC motors are taken quasi-static.
+    """
+    equivalent = getattr(model, 'no_slip_equivalent', None)
+    if equivalent is not None:
+        inverse, indices = equivalent()
+    else:
+        inverse, indices = model, list(range(len(model.state_names)))
+    inverse = quasi_static(inverse)
+    return inverse, indices[:len(inverse.state_names)]
+
+
 class InverseDynamicsController:
     """Wheel inputs that make the robot track a body-twist reference (see module docstring)."""
 
     def __init__(self, model: Model, gains: Sequence[float], integral_gains: Sequence[float]):
         self.model = model
-        self.inverse = quasi_static(model)
-        self.n_inverse = len(self.inverse.state_names)
+        self.inverse, self._indices = control_model(model)
         self.gains = np.array(gains, dtype=float)
         self.integral_gains = np.array(integral_gains, dtype=float)
         self.kinematic = 'v' in model.input_names  # unicycle: the inputs are the twist
@@ -114,6 +128,10 @@ class InverseDynamicsController:
             return np.array([True, False, True])
         a, _ = self.affine(self.inverse.default_state())
         return np.any(np.abs(a) > 1e-12, axis=1)
+
+    def inverse_state(self, x: FloatArray) -> FloatArray:
+        """The state of the inverted model that corresponds to the robot state ``x``."""
+        return np.asarray(x, dtype=float)[self._indices]
 
     def affine(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
         """(A, c) with twist_rate(x, u) = A u + c at state ``x`` of the inverse model."""
@@ -132,12 +150,12 @@ class InverseDynamicsController:
         self.integral = np.zeros(3)
 
     def update_matrix(self, x: FloatArray) -> None:
-        """Re-linearise at ``x``: cache the pseudo-inverse of A (the input-to-twist-rate map).
+        """Re-linearise at the robot state ``x``: cache the pseudo-inverse of A (the input-to-twist-rate map).
 
         A depends on the state only through the geometry (not at all for the diff drive), so
         callers refresh it when a new measured state arrives, not at every tick.
         """
-        a, _ = self.affine(np.asarray(x, dtype=float)[:self.n_inverse])
+        a, _ = self.affine(self.inverse_state(x))
         self._pinv = np.linalg.pinv(a[self.controllable])
 
     def inputs_for_rate(self, x: FloatArray, rate: Sequence[float],
@@ -147,9 +165,9 @@ class InverseDynamicsController:
         ``fresh_matrix=False`` reuses the A of the last :meth:`update_matrix` and evaluates
         only the drift c(x) (one model evaluation instead of n + 1).
         """
-        xi = np.asarray(x, dtype=float)[:self.n_inverse]
         if fresh_matrix or self._pinv is None:
-            self.update_matrix(xi)
+            self.update_matrix(x)
+        xi = self.inverse_state(x)
         c = np.array(self.inverse.twist_rate(xi, np.zeros(len(self.inverse.input_names))))
         return self._pinv @ (np.asarray(rate, dtype=float) - c)[self.controllable]
 

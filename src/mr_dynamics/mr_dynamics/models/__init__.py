@@ -14,6 +14,7 @@ from typing import Any
 
 from .base import FloatArray, Model, WheeledModel, wrap_angle, yaw_quaternion
 from .diff_drive import DiffDrive, DiffDriveParams
+from .diff_drive_slip import DiffDriveSlip, DiffDriveSlipParams
 from .first_order import FirstOrder, FirstOrderParams
 from .mecanum4 import Mecanum4, Mecanum4Params
 from .omni3 import Omni3, Omni3Params
@@ -21,7 +22,7 @@ from .unicycle import Unicycle, UnicycleParams
 from ..friction import terrain as terrain_preset
 
 REGISTRY: dict[str, type[Model]] = {cls.kind: cls for cls in (
-    DiffDrive, Omni3, Mecanum4, Unicycle, FirstOrder)}
+    DiffDrive, DiffDriveSlip, Omni3, Mecanum4, Unicycle, FirstOrder)}
 """Model class by kind name."""
 
 KINDS: tuple[str, ...] = tuple(REGISTRY)
@@ -55,6 +56,7 @@ def create(kind: str, **params: Any) -> Model:
 
 
 __all__ = ['KINDS', 'REGISTRY', 'FloatArray', 'Model', 'WheeledModel', 'create', 'model_class',
-           'wrap_angle', 'yaw_quaternion', 'DiffDrive', 'DiffDriveParams', 'FirstOrder',
+           'wrap_angle', 'yaw_quaternion', 'DiffDrive', 'DiffDriveParams', 'DiffDriveSlip',
+           'DiffDriveSlipParams', 'FirstOrder',
            'FirstOrderParams', 'Mecanum4', 'Mecanum4Params', 'Omni3', 'Omni3Params', 'Unicycle',
            'UnicycleParams']

@@ -150,6 +150,12 @@ class Model:
         """Motor armature currents [A] (empty without DC motors)."""
         return np.zeros(0)
 
+    def wheel_slip(self, x: FloatArray) -> tuple[list[float], list[float],
+                                                 list[tuple[float, float, float]]] | None:
+        """(slip ratios, slip angles [rad], contact forces (F_x, F_y, F_z) [N]) per wheel, or
+        None for models without slip."""
+        return None
+
     def kinetic_energy(self, x: FloatArray, u: FloatArray | None = None) -> float:
         """Kinetic energy of the whole robot [J]."""
         raise NotImplementedError

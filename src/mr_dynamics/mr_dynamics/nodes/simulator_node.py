@@ -11,6 +11,7 @@ import time
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Vector3
 from mr_dynamics_msgs.msg import RobotState, WheelCommand
 from mr_dynamics_msgs.srv import Reset, SetPose, Step
 from nav_msgs.msg import Odometry
@@ -398,6 +399,10 @@ class SimulatorNode(Node):
             low, high = model.input_limits()
             msg.motor_voltage = np.clip(u, low, high).tolist()
             msg.motor_current = model.motor_currents(x, u).tolist()
+        slip = model.wheel_slip(x) if np.all(np.isfinite(x)) else None
+        if slip is not None:
+            msg.slip_ratio, msg.slip_angle = slip[0], slip[1]
+            msg.contact_force = [Vector3(x=fx, y=fy, z=fz) for fx, fy, fz in slip[2]]
         msg.state_names = list(model.state_names)
         msg.state = x.tolist()
         return msg

@@ -1,0 +1,176 @@
+# Copyright 2026 mr_dynamics developers
+# SPDX-License-Identifier: Apache-2.0
+"""Differential drive with longitudinal and lateral wheel slip (Tzafestas §3.3.3; reference §3).
+
+State ``[x, y, yaw, vx, vy, omega, left_wheel_speed, right_wheel_speed, left_wheel_angle,
+right_wheel_angle]`` (+ motor currents): pose and body twist of the axle midpoint Q (base_link),
+wheel rates [rad/s] and angles [rad]. The wheels are free states: traction comes from slip.
+
+Contact velocities (x forward, y left) v_cx,l/r = vx ∓ a ω, v_cy = vy (the axle's lateral
+velocity). Per wheel, slip ratio κ = (r ω_i - v_cx)/max(|r ω_i|, |v_cx|, v_ε) and slip angle
+α = atan2(v_cy, max(|v_cx|, v_ε)); the floor v_ε keeps both finite at rest (a brush-damper law
+there). Linear tyre with a friction circle: F_x = c_κ N κ, F_y = -c_α N α, both scaled down to
+μ N when longer. Loads: a caster caster_offset ahead of Q carries N_c = m g b / L_c, each
+wheel (m g - N_c)/2. With the centre of mass G a distance b ahead of Q (v_yG = vy + b ω)::
+
+    m (dvx/dt - v_yG ω) = F_xl + F_xr - F_rr          (F_rr: rolling resistance, m g C_rr)
+    m (dv_yG/dt + vx ω) = F_yl + F_yr,   dvy/dt = dv_yG/dt - b dω/dt
+    I_G dω/dt = a (F_xr - F_xl) - b (F_yl + F_yr)
+    I_0 dω_i/dt = τ_i - β ω_i - r F_xi
+
+As the tyre stiffnesses grow it tends to ``diff_drive``. Fixed-step stability: the stiffest
+eigenvalue is about r² c_κ N / (v_ε I_0), so RK4 needs dt below 2.78 v_ε I_0 / (r² c_κ N)
+(1.6 ms with the defaults).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Sequence
+
+from ._common import (actuator_field, motor_field, torque_field, wheel_radius_field,
+                      wheel_separation_field)
+from .base import DifferentialWheels, FloatArray, WheeledModel
+from ..actuators import DCMotorParams, TorqueActuatorParams
+from ..friction import GRAVITY
+from ..params import param, ParamsBase
+
+
+@dataclasses.dataclass(frozen=True)
+class DiffDriveSlipParams(ParamsBase):
+    """Parameters of ``diff_drive_slip`` (defaults: reference §3, the robot of diff_drive)."""
+
+    SECTION = 'diff_drive_slip'
+    mass: float = param(4.0, 'kg', 'total mass m, wheels included', gt=0.0)
+    inertia: float = param(0.0558, 'kg·m²', 'yaw inertia about the centre of mass G', gt=0.0)
+    wheel_radius: float = wheel_radius_field()
+    wheel_separation: float = wheel_separation_field()
+    cog_offset: float = param(0.0255, 'm', 'centre of mass ahead of the axle midpoint (b)', ge=0.0)
+    caster_offset: float = param(0.20, 'm', 'caster ahead of the axle midpoint (L_c)', gt=0.0)
+    wheel_inertia: float = param(1.275e-3, 'kg·m²', 'spin inertia per wheel I_0 (plus '
+                                 'reflected rotor; dc_motor adds N²·motor.rotor_inertia)', gt=0.0)
+    viscous_friction: float = param(5e-3, 'N·m·s/rad', 'viscous friction β per wheel', ge=0.0)
+    rolling_resistance: float = param(0.015, '1', 'rolling-resistance coefficient C_rr', ge=0.0)
+    friction_coefficient: float = param(0.75, '1', 'tyre-ground friction coefficient μ',
+                                        gt=0.0)
+    longitudinal_stiffness: float = param(10.0, '1 per unit load', 'c_κ: F_x = c_κ N κ', gt=0.0)
+    cornering_stiffness: float = param(8.0, '1/rad per unit load', 'c_α: F_y = -c_α N α',
+                                       gt=0.0)
+    slip_velocity_floor: float = param(0.2, 'm/s', 'v_ε: floor of the slip denominators',
+                                       gt=0.0)
+    friction_smoothing: float = param(0.01, 'm/s', 'speed over which rolling resistance ramps '
+                                      'up (tanh)', gt=0.0)
+    actuator: str = actuator_field()
+    torque: TorqueActuatorParams = torque_field()
+    motor: DCMotorParams = motor_field()
+
+    def validate(self) -> None:
+        if not self.cog_offset < self.caster_offset:
+            raise ValueError(f'diff_drive_slip.cog_offset = {self.cog_offset!r}: must be < '
+                             f'caster_offset = {self.caster_offset!r} [m] (the caster load '
+                             'm g b / L_c must stay below the weight)')
+
+
+class DiffDriveSlip(DifferentialWheels, WheeledModel):
+    """Differential drive whose wheels slip: traction forces from slip ratio and angle."""
+
+    kind = 'diff_drive_slip'
+    Params = DiffDriveSlipParams
+    description = 'differential drive with longitudinal and lateral slip (Tzafestas §3.3.3)'
+    mech_state_names = ('x', 'y', 'yaw', 'vx', 'vy', 'omega', 'left_wheel_speed',
+                        'right_wheel_speed', 'left_wheel_angle', 'right_wheel_angle')
+    wheel_labels = ('left', 'right')
+    wheel_joint_names = ('left_wheel_joint', 'right_wheel_joint')
+    wheel_angle_indices = (8, 9)
+    mech_velocity_indices = (3, 4, 5, 6, 7)
+
+    def __init__(self, params: DiffDriveSlipParams) -> None:
+        super().__init__(params)
+        p = params
+        self.half_track = 0.5 * p.wheel_separation
+        weight = p.mass * GRAVITY
+        self.caster_load = weight * p.cog_offset / p.caster_offset
+        self.wheel_load = 0.5 * (weight - self.caster_load)
+        self._rolling = p.rolling_resistance * weight
+
+    def _wheel_speeds(self, xm: Sequence[float]) -> list[float]:
+        return [xm[6], xm[7]]
+
+    def tyre_forces(self, xm: Sequence[float]) -> list[tuple[float, float, float, float]]:
+        """Per wheel (left, right): (F_x, F_y [N], slip ratio κ, slip angle α [rad])."""
+        p = self.params
+        vx, vy, w = xm[3], xm[4], xm[5]
+        a, r, eps, load = self.half_track, p.wheel_radius, p.slip_velocity_floor, self.wheel_load
+        limit = p.friction_coefficient * load
+        forces = []
+        for v_cx, spin in ((vx - a * w, xm[6]), (vx + a * w, xm[7])):
+            rolling = r * spin
+            kappa = (rolling - v_cx) / max(abs(rolling), abs(v_cx), eps)
+            alpha = math.atan2(vy, max(abs(v_cx), eps))
+            fx = p.longitudinal_stiffness * load * kappa
+            fy = -p.cornering_stiffness * load * alpha
+            total = math.hypot(fx, fy)
+            if total > limit:  # friction circle
+                fx, fy = fx * limit / total, fy * limit / total
+            forces.append((fx, fy, kappa, alpha))
+        return forces
+
+    def _f_mech(self, xm: Sequence[float], wheels: Sequence[float],
+                tau: Sequence[float]) -> list[float]:
+        p = self.params
+        yaw, vx, vy, w = xm[2], xm[3], xm[4], xm[5]
+        (fxl, fyl, _, _), (fxr, fyr, _, _) = self.tyre_forces(xm)
+        m, b, a, r = p.mass, p.cog_offset, self.half_track, p.wheel_radius
+        drag = self._rolling * math.tanh(vx / p.friction_smoothing)
+        lateral = fyl + fyr
+        w_dot = (a * (fxr - fxl) - b * lateral) / p.inertia
+        vx_dot = (fxl + fxr - drag) / m + (vy + b * w) * w
+        vy_dot = lateral / m - vx * w - b * w_dot
+        i0, beta = self.total_wheel_inertia, p.viscous_friction
+        c, s = math.cos(yaw), math.sin(yaw)
+        return [vx * c - vy * s, vx * s + vy * c, w, vx_dot, vy_dot, w_dot,
+                (tau[0] - beta * wheels[0] - r * fxl) / i0,
+                (tau[1] - beta * wheels[1] - r * fxr) / i0, wheels[0], wheels[1]]
+
+    def _kinetic_energy(self, xm: Sequence[float]) -> float:
+        p = self.params
+        vx, vy, w = xm[3], xm[4], xm[5]
+        vy_g = vy + p.cog_offset * w
+        return (0.5 * p.mass * (vx * vx + vy_g * vy_g) + 0.5 * p.inertia * w * w
+                + 0.5 * self.total_wheel_inertia * (xm[6] ** 2 + xm[7] ** 2))
+
+    def _dissipation(self, xm: Sequence[float], tau: Sequence[float]) -> float:
+        p = self.params
+        vx, vy, w = xm[3], xm[4], xm[5]
+        a, r = self.half_track, p.wheel_radius
+        slip = 0.0
+        for (fx, fy, _, _), v_cx, spin in zip(self.tyre_forces(xm), (vx - a * w, vx + a * w),
+                                              (xm[6], xm[7])):
+            slip -= fx * (v_cx - r * spin) + fy * vy
+        drag = self._rolling * math.tanh(vx / p.friction_smoothing)
+        return p.viscous_friction * (xm[6] ** 2 + xm[7] ** 2) + drag * vx + slip
+
+    def body_twist(self, x: FloatArray, u: FloatArray | None = None) -> tuple[float, float, float]:
+        return float(x[3]), float(x[4]), float(x[5])
+
+    def no_slip_equivalent(self) -> tuple[WheeledModel, list[int]]:
+        """The ``diff_drive`` this model tends to with stiff tyres, and its states' indices
+        here (the cmd_vel bridge inverts it)."""
+        from .diff_drive import DiffDrive, DiffDriveParams
+        p = self.params
+        params = DiffDriveParams(
+            mass=p.mass, inertia=p.inertia, wheel_radius=p.wheel_radius,
+            wheel_separation=p.wheel_separation, cog_offset=p.cog_offset,
+            wheel_inertia=p.wheel_inertia, viscous_friction=p.viscous_friction,
+            rolling_resistance=p.rolling_resistance, actuator=p.actuator, torque=p.torque,
+            motor=p.motor)
+        currents = list(range(10, len(self.state_names)))
+        return DiffDrive(params), [0, 1, 2, 3, 5, 8, 9] + currents
+
+    def wheel_slip(self, x: FloatArray) -> tuple[list[float], list[float],
+                                                 list[tuple[float, float, float]]]:
+        """(slip ratios, slip angles [rad], contact forces (F_x, F_y, N) [N]) per wheel."""
+        forces = self.tyre_forces(self._split(x)[0])
+        return ([f[2] for f in forces], [f[3] for f in forces],
+                [(f[0], f[1], self.wheel_load) for f in forces])
