@@ -166,6 +166,6 @@ def test_every_robot_config_drives_straight_and_turns(launch, test_node, robot):
                 robot=os.path.join(ROBOTS, robot))
     samples = loop.drive(1.5, lambda t: (0.3, 0.0))
     assert samples[-1, 1] == pytest.approx(0.3, abs=0.01) and abs(samples[-1, 2]) < 0.01
-    samples = loop.drive(1.5, lambda t: (0.2, 0.8))
-    assert samples[-1, 1] == pytest.approx(0.2, abs=0.01)
+    samples = loop.drive(1.5, lambda t: (0.5, 0.8))  # a car steers 0.39 rad for this
+    assert samples[-1, 1] == pytest.approx(0.5, abs=0.01)
     assert samples[-1, 2] == pytest.approx(0.8, abs=0.02)

@@ -120,11 +120,20 @@ class InverseDynamicsController:
         self.low, self.high = model.input_limits()
         self.integral = np.zeros(3)
         self.saturated = False
+        self.unreachable = False
         self._pinv: FloatArray | None = None
+        # Car-like robots steer: the yaw rate goes to the steering command through the bicycle
+        # geometry, the affine inverse only drives the speed with the remaining inputs.
+        self.steering = getattr(model, 'steering_input', None)
+        n = len(model.input_names)
+        self._drive = [i for i in range(n) if i != self.steering]
         self.controllable = self._controllable_axes()
+        self._rows = self.controllable.copy()
+        if self.steering is not None:
+            self._rows[2] = False
 
     def _controllable_axes(self) -> FloatArray:
-        if self.kinematic:
+        if self.kinematic or self.steering is not None:
             return np.array([True, False, True])
         a, _ = self.affine(self.inverse.default_state())
         return np.any(np.abs(a) > 1e-12, axis=1)
@@ -156,7 +165,7 @@ class InverseDynamicsController:
         callers refresh it when a new measured state arrives, not at every tick.
         """
         a, _ = self.affine(self.inverse_state(x))
-        self._pinv = np.linalg.pinv(a[self.controllable])
+        self._pinv = np.linalg.pinv(a[self._rows][:, self._drive])
 
     def inputs_for_rate(self, x: FloatArray, rate: Sequence[float],
                         fresh_matrix: bool = True) -> FloatArray:
@@ -169,7 +178,9 @@ class InverseDynamicsController:
             self.update_matrix(x)
         xi = self.inverse_state(x)
         c = np.array(self.inverse.twist_rate(xi, np.zeros(len(self.inverse.input_names))))
-        return self._pinv @ (np.asarray(rate, dtype=float) - c)[self.controllable]
+        u = np.zeros(len(self.inverse.input_names))
+        u[self._drive] = self._pinv @ (np.asarray(rate, dtype=float) - c)[self._rows]
+        return u
 
     def compute(self, x: FloatArray, reference: FloatArray, reference_rate: FloatArray,
                 dt: float, fresh_matrix: bool = True) -> FloatArray:
@@ -180,14 +191,20 @@ class InverseDynamicsController:
         error = (reference - twist) * self.controllable
         rate = reference_rate + self.gains * error + self.integral_gains * self.integral
         u = self.inputs_for_rate(x, rate, fresh_matrix)
-        scale = _common_scale(u, self.low, self.high)
+        if self.steering is not None:
+            u[self.steering], reachable = self.model.steering_command_for(
+                float(reference[0]), float(reference[2]))
+            self.unreachable = not reachable
+            error[2] = 0.0  # the yaw rate is steered open loop
+        scale = _common_scale(u[self._drive], self.low[self._drive], self.high[self._drive])
         self.saturated = scale < 1.0
         # Conditional integration: the integral corrects steady-state errors only; during a
         # reference ramp the feed-forward acts, and while saturated it would wind up.
         settled = not np.any(reference_rate)
         if settled and not self.saturated:
             self.integral += error * dt
-        return u * scale
+        u[self._drive] *= scale
+        return u
 
 
 def _common_scale(u: FloatArray, low: FloatArray, high: FloatArray) -> float:
@@ -203,11 +220,13 @@ def _common_scale(u: FloatArray, low: FloatArray, high: FloatArray) -> float:
 def actuator_authority(model: Model, axis: int) -> float:
     """Largest twist rate on ``axis`` the actuators give from rest [m/s², rad/s²] (0: none)."""
     controller = InverseDynamicsController(model, [0, 0, 0], [0, 0, 0])
-    if controller.kinematic or not controller.controllable[axis]:
+    if controller.kinematic or not controller._rows[axis]:
         return 0.0
     a, _ = controller.affine(controller.inverse.default_state())
     _, high = model.input_limits()
-    return float(np.sum(np.abs(a[axis]) * np.where(np.isfinite(high), high, 1e9)))
+    drive = controller._drive
+    return float(np.sum(np.abs(a[axis, drive]) * np.where(np.isfinite(high[drive]),
+                                                           high[drive], 1e9)))
 
 
 MAX_GAIN = 50.0

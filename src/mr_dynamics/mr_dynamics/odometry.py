@@ -2,8 +2,9 @@
 # SPDX-License-Identifier: Apache-2.0
 """Wheel-encoder dead reckoning, computed as a real robot's odometry is (no ROS).
 
-Each update takes the wheel angles, maps their increments through the model's no-slip forward
-kinematics to a body-frame motion (ds_x, ds_y, dyaw) and composes it along the exact arc, as
+Each update takes the wheel (and steering) angles, maps them through the model's no-slip encoder
+model (``Model.odometry_increment``) to a body-frame motion (ds_x, ds_y, dyaw) and composes it
+along the exact arc, as
 diff_drive_controller's ``integrateExact``. When the model slips, odometry drifts from the truth.
 """
 
@@ -30,12 +31,16 @@ class EncoderOdometry:
         """Restart from ``pose`` with the current encoder readings as reference."""
         self.x, self.y, self.yaw = (float(p) for p in pose)
         self._last = np.array(wheel_positions, dtype=float)
+        self.twist: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
-    def update(self, wheel_positions: FloatArray) -> None:
-        """Integrate the motion since the previous readings [rad]."""
-        delta = np.asarray(wheel_positions, dtype=float) - self._last
-        self._last = np.array(wheel_positions, dtype=float)
-        dx, dy, dyaw = self.model.forward_kinematics(delta)
+    def update(self, wheel_positions: FloatArray, dt: float = 0.0) -> None:
+        """Integrate the motion since the previous readings [rad] taken ``dt`` [s] ago; the
+        twist (:attr:`twist`) is that motion over ``dt``, as a robot's odometry computes it."""
+        current = np.array(wheel_positions, dtype=float)
+        dx, dy, dyaw = self.model.odometry_increment(self._last, current)
+        self._last = current
+        if dt > 0.0:
+            self.twist = (dx / dt, dy / dt, dyaw / dt)
         if abs(dyaw) < 1e-9:  # second-order midpoint heading, exact in the limit
             c, s = math.cos(self.yaw + 0.5 * dyaw), math.sin(self.yaw + 0.5 * dyaw)
             self.x += dx * c - dy * s

@@ -92,7 +92,7 @@ class Simulation:
         """Whether wheel velocity commands are taken (a servo gain is set, inputs drive wheels)."""
         return self.velocity_servo_gain > 0.0 and \
             len(self.model.input_names) == len(self.model.wheel_joint_names) and \
-            hasattr(self.model, 'actuator')
+            hasattr(self.model, 'actuator') and getattr(self.model, 'steering_input', None) is None
 
     def _velocity_feedforward(self) -> float:
         """Input per rad/s that holds a wheel speed unloaded: the back-EMF for DC motors."""
@@ -126,7 +126,8 @@ class Simulation:
         self.x = self.model.wrap(x, in_place=True)
         self.step_count += 1
         if self.step_count % self.odometry_every == 0:
-            self.odometry.update(self.model.wheel_positions(self.x))
+            self.odometry.update(self.model.wheel_positions(self.x),
+                                 self.odometry_every * self.dt)
         return True
 
     # --- commands ---------------------------------------------------------------------------

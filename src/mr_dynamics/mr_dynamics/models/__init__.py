@@ -13,6 +13,7 @@ from __future__ import annotations
 from typing import Any
 
 from .base import FloatArray, Model, WheeledModel, wrap_angle, yaw_quaternion
+from .car_like import CarLike, CarLikeParams
 from .diff_drive import DiffDrive, DiffDriveParams
 from .diff_drive_slip import DiffDriveSlip, DiffDriveSlipParams
 from .first_order import FirstOrder, FirstOrderParams
@@ -22,7 +23,7 @@ from .unicycle import Unicycle, UnicycleParams
 from ..friction import terrain as terrain_preset
 
 REGISTRY: dict[str, type[Model]] = {cls.kind: cls for cls in (
-    DiffDrive, DiffDriveSlip, Omni3, Mecanum4, Unicycle, FirstOrder)}
+    DiffDrive, DiffDriveSlip, CarLike, Omni3, Mecanum4, Unicycle, FirstOrder)}
 """Model class by kind name."""
 
 KINDS: tuple[str, ...] = tuple(REGISTRY)
@@ -55,7 +56,7 @@ def create(kind: str, **params: Any) -> Model:
     return cls(cls.Params.from_dict(params))
 
 
-__all__ = ['KINDS', 'REGISTRY', 'FloatArray', 'Model', 'WheeledModel', 'create', 'model_class',
+__all__ = ['KINDS', 'REGISTRY', 'CarLike', 'CarLikeParams', 'FloatArray', 'Model', 'WheeledModel', 'create', 'model_class',
            'wrap_angle', 'yaw_quaternion', 'DiffDrive', 'DiffDriveParams', 'DiffDriveSlip',
            'DiffDriveSlipParams', 'FirstOrder',
            'FirstOrderParams', 'Mecanum4', 'Mecanum4Params', 'Omni3', 'Omni3Params', 'Unicycle',

@@ -139,6 +139,12 @@ class Model:
         """Torque applied at each wheel axle [N·m] for state ``x`` and input ``u``."""
         return np.zeros(0)
 
+    def odometry_increment(self, previous: FloatArray, current: FloatArray
+                           ) -> tuple[float, float, float]:
+        """Body-frame motion (dx [m], dy [m], dyaw [rad]) an encoder model infers from two
+        readings of :meth:`wheel_positions`; by default forward kinematics of the increments."""
+        return self.forward_kinematics(np.asarray(current) - np.asarray(previous))
+
     def forward_kinematics(self, wheel_speeds: Sequence[float]) -> tuple[float, float, float]:
         """Base twist (vx, vy, wz) a no-slip encoder model infers from wheel rates [rad/s].
 

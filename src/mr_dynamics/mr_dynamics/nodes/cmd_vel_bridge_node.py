@@ -193,6 +193,10 @@ class CmdVelBridge(Node):
         self._u = self.controller.compute(x, self.reference.value, self.reference.rate, dt,
                                           fresh_matrix=self._new_state)
         self._new_state = False
+        if self.controller.unreachable:
+            self._warn(f'cmd_vel: angular.z = {self.reference.value[2]:.3f} rad/s is not '
+                       f'reachable at linear.x = {self.reference.value[0]:.3f} m/s (steering '
+                       'limit, or no speed); steering clamped')
         self._publish(now)
         if self._pub_limited is not None:
             out = TwistStamped()

@@ -341,7 +341,7 @@ class SimulatorNode(Node):
         wheel_speeds = model.wheel_speeds(sim.x, u)
         if self._listened(self._pub_odom) or self.publish_tf:
             px, py, yaw = sim.odometry.pose()
-            vx, vy, wz = model.forward_kinematics(wheel_speeds)
+            vx, vy, wz = sim.odometry.twist
             odom = conv.fill_odometry(self._odom_msg, stamp, (px, py, 0.0),
                                       yaw_quaternion(yaw), (vx, vy, 0.0), (0.0, 0.0, wz))
             self._pub_odom.publish(odom)

@@ -1,0 +1,233 @@
+# Copyright 2026 mr_dynamics developers
+# SPDX-License-Identifier: Apache-2.0
+"""Car-like robot: rear drive, front steer, bicycle model (Tzafestas §3.4, Ex. 3.3; ref. §4).
+
+State ``[x, y, yaw, vx, vy, omega, steering_angle, rear_wheel_angle]`` (+ motor current): pose
+and body twist of the rear-axle midpoint Q (base_link), steering angle ψ [rad] and drive-wheel
+angle [rad]. Inputs ``(tau_rear, steering_command)``: drive torque [N·m] (or voltage) and a
+steering command; the servo is a first-order lag τ_s dψ/dt + ψ = k_s u (target clamped at ±
+max_steering_angle). G is b ahead of Q, the front axle L = b + d ahead.
+
+Dynamic bicycle (4b), with v_yG = vy + b ω and F_d = τ/r::
+
+    α_f = ψ - atan2(vy + L ω, vx),  α_r = -atan2(vy, vx),  F_y = sat(C α, μ N),
+    N_f = m g b / L, N_r = m g d / L
+    (m + I_0/r²) dvx/dt = F_d - F_yf sin ψ - F_rr + m v_yG ω
+    m (dv_yG/dt + vx ω) = F_yr + F_yf cos ψ,     I_G dω/dt = d F_yf cos ψ - b F_yr
+
+Slip angles are ill-defined at low speed, so below blend_speed_high the derivative blends
+smoothly (smoothstep) into the kinematic bicycle without lateral slip (4a), in which
+dvx/dt = [F_d cos²ψ - (I_Q/L²) vx ψ' tan ψ] / (m cos²ψ + (I_Q/L²) sin²ψ), yaw rate follows
+vx tan ψ / L and vy relaxes to zero. Starting from rest therefore works.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Sequence
+
+import numpy as np
+
+from ._common import actuator_field, motor_field, torque_field, wheel_radius_field
+from .base import FloatArray, WheeledModel
+from ..actuators import DCMotorParams, TorqueActuatorParams
+from ..friction import GRAVITY
+from ..params import param, ParamsBase
+
+RELAXATION = 0.02  # time constant pulling vy and ω to the kinematic values at low speed [s]
+
+
+@dataclasses.dataclass(frozen=True)
+class CarLikeParams(ParamsBase):
+    """Parameters of ``car_like`` (defaults: reference §4, a 1:10 scale car)."""
+
+    SECTION = 'car_like'
+    mass: float = param(3.0, 'kg', 'total mass m', gt=0.0)
+    inertia: float = param(0.06, 'kg·m²', 'yaw inertia about the centre of mass I_G', gt=0.0)
+    wheelbase: float = param(0.26, 'm', 'rear to front axle L', gt=0.0)
+    cog_offset: float = param(0.13, 'm', 'centre of mass ahead of the rear axle (b)', gt=0.0)
+    wheel_radius: float = wheel_radius_field(0.05)
+    wheel_inertia: float = param(1e-4, 'kg·m²', 'spin inertia of the driven wheels and '
+                                 'drivetrain at the wheel', ge=0.0)
+    front_cornering_stiffness: float = param(100.0, 'N/rad', 'C_f', gt=0.0)
+    rear_cornering_stiffness: float = param(100.0, 'N/rad', 'C_r', gt=0.0)
+    friction_coefficient: float = param(0.8, '1', 'tyre-ground friction coefficient μ', gt=0.0)
+    rolling_resistance: float = param(0.0, '1', 'rolling-resistance coefficient C_rr', ge=0.0)
+    steering_time_constant: float = param(0.08, 's', 'steering servo lag τ_s', gt=0.0)
+    steering_gain: float = param(0.4, 'rad per unit command', 'steering servo gain k_s', gt=0.0)
+    max_steering_angle: float = param(0.4, 'rad', 'steering limit ψ_max', gt=0.0,
+                                      lt=math.pi / 2)
+    blend_speed_low: float = param(0.3, 'm/s', 'below: kinematic bicycle', ge=0.0)
+    blend_speed_high: float = param(0.8, 'm/s', 'above: dynamic bicycle', gt=0.0)
+    friction_smoothing: float = param(0.01, 'm/s', 'speed over which rolling resistance ramps '
+                                      'up (tanh)', gt=0.0)
+    actuator: str = actuator_field()
+    torque: TorqueActuatorParams = torque_field()
+    motor: DCMotorParams = motor_field()
+
+    def validate(self) -> None:
+        if not self.cog_offset < self.wheelbase:
+            raise ValueError(f'car_like.cog_offset = {self.cog_offset!r}: must be < wheelbase '
+                             f'= {self.wheelbase!r} [m]')
+        if not self.blend_speed_low < self.blend_speed_high:
+            raise ValueError(f'car_like.blend_speed_low = {self.blend_speed_low!r}: must be < '
+                             f'blend_speed_high = {self.blend_speed_high!r} [m/s]')
+
+
+def smoothstep(s: float) -> float:
+    """0 below 0, 1 above 1, 3s² - 2s³ between."""
+    s = min(max(s, 0.0), 1.0)
+    return s * s * (3.0 - 2.0 * s)
+
+
+class CarLike(WheeledModel):
+    """Rear-drive, front-steer bicycle with lateral tyre forces and a steering servo."""
+
+    kind = 'car_like'
+    Params = CarLikeParams
+    description = 'car-like bicycle model, lateral tyre forces, steering lag (Tzafestas §3.4)'
+    mech_state_names = ('x', 'y', 'yaw', 'vx', 'vy', 'omega', 'steering_angle',
+                        'rear_wheel_angle')
+    wheel_labels = ('rear',)
+    wheel_joint_names = ('rear_wheel_joint', 'front_steering_joint')
+    wheel_angle_indices = (7, 6)
+    mech_velocity_indices = (3, 4, 5)
+    steering_input = 1  # index of the steering command among the inputs
+
+    def __init__(self, params: CarLikeParams) -> None:
+        super().__init__(params)
+        p = params
+        self.input_names = self.actuator.input_names + ('steering_command',)
+        self.rear_offset = p.wheelbase - p.cog_offset  # d: G to the front axle
+        weight = p.mass * GRAVITY
+        self.front_load = weight * p.cog_offset / p.wheelbase
+        self.rear_load = weight * self.rear_offset / p.wheelbase
+        self.inertia_about_axle = p.inertia + p.mass * p.cog_offset ** 2
+        self.effective_mass = p.mass + self.total_wheel_inertia / p.wheel_radius ** 2
+        self._rolling = p.rolling_resistance * weight
+
+    def input_limits(self) -> tuple[FloatArray, FloatArray]:
+        low, high = super().input_limits()
+        steer = self.params.max_steering_angle / self.params.steering_gain
+        return np.append(low[:-1], -steer), np.append(high[:-1], steer)
+
+    def f_list(self, x: list[float], u: list[float]) -> list[float]:
+        n = self.n_mech
+        xm = x[:n]
+        wheels = self._wheel_speeds(xm)
+        tau, dxa = self.actuator.torques(u[:1], wheels, x[n:])
+        return self._f_car(xm, tau[0], u[1]) + dxa
+
+    def _wheel_speeds(self, xm: Sequence[float]) -> list[float]:
+        return [xm[3] / self.params.wheel_radius]
+
+    def wheel_speeds(self, x: FloatArray, u: FloatArray | None = None) -> FloatArray:
+        """Rear wheel rate [rad/s] and steering rate [rad/s] (for the steering joint)."""
+        xm = self._split(x)[0]
+        steer_rate = 0.0 if u is None else self._steering_rate(xm[6], float(u[1]))
+        return np.array([xm[3] / self.params.wheel_radius, steer_rate])
+
+    def wheel_torques(self, x: FloatArray, u: FloatArray) -> FloatArray:
+        drive = super().wheel_torques(x, np.asarray(u)[:1])
+        return np.array([drive[0], 0.0])
+
+    def _steering_rate(self, steer: float, command: float) -> float:
+        p = self.params
+        target = min(max(p.steering_gain * command, -p.max_steering_angle), p.max_steering_angle)
+        return (target - steer) / p.steering_time_constant
+
+    def lateral_forces(self, xm: Sequence[float]) -> tuple[float, float]:
+        """Front and rear lateral tyre forces (F_yf, F_yr) [N], saturated at μ N."""
+        p = self.params
+        vx, vy, w, steer = xm[3], xm[4], xm[5], xm[6]
+        alpha_f = steer - math.atan2(vy + p.wheelbase * w, vx)
+        alpha_r = -math.atan2(vy, vx)
+        lim_f, lim_r = p.friction_coefficient * self.front_load, \
+            p.friction_coefficient * self.rear_load
+        return (min(max(p.front_cornering_stiffness * alpha_f, -lim_f), lim_f),
+                min(max(p.rear_cornering_stiffness * alpha_r, -lim_r), lim_r))
+
+    def _f_car(self, xm: Sequence[float], tau: float, command: float) -> list[float]:
+        p = self.params
+        yaw, vx, vy, w, steer = xm[2], xm[3], xm[4], xm[5], xm[6]
+        steer_rate = self._steering_rate(steer, command)
+        drive = tau / p.wheel_radius - self._rolling * math.tanh(vx / p.friction_smoothing)
+        blend = smoothstep((abs(vx) - p.blend_speed_low) /
+                           (p.blend_speed_high - p.blend_speed_low))
+        dyn = self._dynamic(vx, vy, w, steer, drive, xm) if blend > 0.0 else (0.0, 0.0, 0.0)
+        kin = self._kinematic(vx, vy, w, steer, steer_rate, drive) if blend < 1.0 else \
+            (0.0, 0.0, 0.0)
+        vx_dot, vy_dot, w_dot = (blend * a + (1.0 - blend) * b for a, b in zip(dyn, kin))
+        c, s = math.cos(yaw), math.sin(yaw)
+        return [vx * c - vy * s, vx * s + vy * c, w, vx_dot, vy_dot, w_dot, steer_rate,
+                vx / p.wheel_radius]
+
+    def _dynamic(self, vx: float, vy: float, w: float, steer: float, drive: float,
+                 xm: Sequence[float]) -> tuple[float, float, float]:
+        p = self.params
+        fyf, fyr = self.lateral_forces(xm)
+        b = p.cog_offset
+        vy_g = vy + b * w
+        vx_dot = (drive - fyf * math.sin(steer) + p.mass * vy_g * w) / self.effective_mass
+        w_dot = (self.rear_offset * fyf * math.cos(steer) - b * fyr) / p.inertia
+        vyg_dot = (fyr + fyf * math.cos(steer)) / p.mass - vx * w
+        return vx_dot, vyg_dot - b * w_dot, w_dot
+
+    def _kinematic(self, vx: float, vy: float, w: float, steer: float, steer_rate: float,
+                   drive: float) -> tuple[float, float, float]:
+        p = self.params
+        ratio = self.inertia_about_axle / p.wheelbase ** 2
+        tan_s, cos2 = math.tan(steer), math.cos(steer) ** 2
+        delta = self.effective_mass * cos2 + ratio * (1.0 - cos2)
+        vx_dot = (drive * cos2 - ratio * vx * steer_rate * tan_s) / delta
+        w_dot = (vx_dot * tan_s + vx * steer_rate / cos2) / p.wheelbase + \
+            (vx * tan_s / p.wheelbase - w) / RELAXATION
+        return vx_dot, -vy / RELAXATION, w_dot
+
+    def _f_mech(self, xm: Sequence[float], wheels: Sequence[float],
+                tau: Sequence[float]) -> list[float]:
+        raise NotImplementedError('car_like integrates through f_list (it has a steering input)')
+
+    def _kinetic_energy(self, xm: Sequence[float]) -> float:
+        p = self.params
+        vx, vy, w = xm[3], xm[4], xm[5]
+        vy_g = vy + p.cog_offset * w
+        return 0.5 * (self.effective_mass * vx * vx + p.mass * vy_g * vy_g + p.inertia * w * w)
+
+    def _dissipation(self, xm: Sequence[float], tau: Sequence[float]) -> float:
+        """Tyre slip and rolling losses of the dynamic model (exact where blend = 1)."""
+        p = self.params
+        vx, vy, w, steer = xm[3], xm[4], xm[5], xm[6]
+        fyf, fyr = self.lateral_forces(xm)
+        front_lateral = -vx * math.sin(steer) + (vy + p.wheelbase * w) * math.cos(steer)
+        rolling = self._rolling * math.tanh(vx / p.friction_smoothing) * vx
+        return rolling - fyf * front_lateral - fyr * vy
+
+    def power(self, x: FloatArray, u: FloatArray) -> tuple[float, float]:
+        return super().power(x, np.asarray(u)[:1])
+
+    def body_twist(self, x: FloatArray, u: FloatArray | None = None) -> tuple[float, float, float]:
+        return float(x[3]), float(x[4]), float(x[5])
+
+    def forward_kinematics(self, wheel_speeds: Sequence[float]) -> tuple[float, float, float]:
+        """Rear wheel rate to forward speed; the yaw rate needs the steering angle (see
+        :meth:`odometry_increment`), so it is 0 here."""
+        return float(wheel_speeds[0]) * self.params.wheel_radius, 0.0, 0.0
+
+    def odometry_increment(self, previous: FloatArray, current: FloatArray
+                           ) -> tuple[float, float, float]:
+        """Ackermann odometry: distance from the rear wheel, heading change ds tan ψ / L."""
+        ds = (float(current[0]) - float(previous[0])) * self.params.wheel_radius
+        steer = 0.5 * (float(current[1]) + float(previous[1]))
+        return ds, 0.0, ds * math.tan(steer) / self.params.wheelbase
+
+    def steering_command_for(self, speed: float, yaw_rate: float) -> tuple[float, bool]:
+        """Steering command for a yaw rate at a speed (kinematic bicycle), clamped; and whether
+        the yaw rate is reachable (False at zero speed or beyond the steering limit)."""
+        p = self.params
+        if abs(speed) < 1e-3:
+            return 0.0, yaw_rate == 0.0
+        angle = math.atan(yaw_rate * p.wheelbase / speed)
+        clamped = min(max(angle, -p.max_steering_angle), p.max_steering_angle)
+        return clamped / p.steering_gain, clamped == angle
