@@ -181,7 +181,9 @@ def test_clock_odometry_tf_and_joint_states_agree(launch, test_node):
     # No slip: encoder dead reckoning tracks the truth closely.
     assert odom.pose.pose.position.x == pytest.approx(truth.pose.pose.position.x, abs=1e-6)
     assert odom.pose.pose.position.y == pytest.approx(truth.pose.pose.position.y, abs=1e-6)
-    assert odom.twist.twist.angular.z == pytest.approx(truth.twist.twist.angular.z, abs=1e-9)
+    # Odometry's twist is its motion over the last 10 ms tick, as a robot computes it.
+    assert odom.twist.twist.angular.z == pytest.approx(truth.twist.twist.angular.z, abs=2e-3)
+    assert odom.twist.twist.linear.x == pytest.approx(truth.twist.twist.linear.x, abs=2e-3)
     state = response.state
     assert list(joints.name) == ['left_wheel_joint', 'right_wheel_joint']
     np.testing.assert_allclose(joints.position, state.wheel_position, atol=1e-12)
