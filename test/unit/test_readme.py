@@ -41,3 +41,8 @@ def test_actuator_parameters_are_documented():
     for cls in (DCMotorParams, TorqueActuatorParams):
         for row in describe(cls):
             assert f'`{row["name"]}`' in text, row['name']
+
+
+def test_the_parameter_section_is_current():
+    from mr_dynamics.tools.params_doc import markdown
+    assert markdown() in readme()

@@ -100,7 +100,7 @@ class ParamsBase:
     @classmethod
     def from_dict(cls: type[P], values: Mapping[str, Any]) -> P:
         """Build from a mapping; unknown keys raise ValueError listing the valid ones."""
-        names = [f.name for f in dataclasses.fields(cls)]
+        names = [f.name for f in ordered_fields(cls)]
         unknown = sorted(set(values) - set(names))
         if unknown:
             raise ValueError(f'{cls.SECTION}: unknown parameter(s) {", ".join(unknown)}; '
@@ -155,10 +155,15 @@ def _as_nested(owner: str, name: str, value: Any, cls: type) -> Any:
     raise ValueError(f'{owner}.{name} = {value!r}: must be a mapping of {cls.SECTION} parameters')
 
 
+def ordered_fields(cls: type[ParamsBase]) -> list[dataclasses.Field[Any]]:
+    """The fields, the model's own numbers first, then choices and nested sections."""
+    return sorted(dataclasses.fields(cls), key=lambda f: f.metadata.get('kind') != 'number')
+
+
 def describe(cls: type[ParamsBase]) -> list[dict[str, Any]]:
     """One row per field: name, default, unit, description and allowed range (for docs/ROS)."""
     rows = []
-    for fld in dataclasses.fields(cls):
+    for fld in ordered_fields(cls):
         meta = fld.metadata
         default = (fld.default if fld.default is not dataclasses.MISSING
                    else fld.default_factory())  # type: ignore[misc]

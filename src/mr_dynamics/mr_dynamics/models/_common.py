@@ -4,8 +4,10 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 from ..actuators import ACTUATORS, DCMotorParams, TorqueActuatorParams
-from ..params import choice, nested, param
+from ..params import choice, nested, param, ParamsBase
 
 
 def wheel_radius_field(default: float = 0.05) -> float:
@@ -32,3 +34,12 @@ def torque_field() -> TorqueActuatorParams:
 def motor_field() -> DCMotorParams:
     """Parameters of the DC motors."""
     return nested(DCMotorParams, 'DC motor parameters, one motor per wheel (actuator: dc_motor)')
+
+
+@dataclasses.dataclass(frozen=True)
+class ActuatedParams(ParamsBase):
+    """Base of the wheeled models' parameters: which actuator, and its parameters."""
+
+    actuator: str = actuator_field()
+    torque: TorqueActuatorParams = torque_field()
+    motor: DCMotorParams = motor_field()

@@ -29,17 +29,16 @@ from typing import Sequence
 
 import numpy as np
 
-from ._common import actuator_field, motor_field, torque_field, wheel_radius_field
+from ._common import ActuatedParams, wheel_radius_field
 from .base import FloatArray, WheeledModel
-from ..actuators import DCMotorParams, TorqueActuatorParams
 from ..friction import GRAVITY
-from ..params import param, ParamsBase
+from ..params import param
 
 RELAXATION = 0.02  # time constant pulling vy and ω to the kinematic values at low speed [s]
 
 
 @dataclasses.dataclass(frozen=True)
-class CarLikeParams(ParamsBase):
+class CarLikeParams(ActuatedParams):
     """Parameters of ``car_like`` (defaults: reference §4, a 1:10 scale car)."""
 
     SECTION = 'car_like'
@@ -62,9 +61,6 @@ class CarLikeParams(ParamsBase):
     blend_speed_high: float = param(0.8, 'm/s', 'above: dynamic bicycle', gt=0.0)
     friction_smoothing: float = param(0.01, 'm/s', 'speed over which rolling resistance ramps '
                                       'up (tanh)', gt=0.0)
-    actuator: str = actuator_field()
-    torque: TorqueActuatorParams = torque_field()
-    motor: DCMotorParams = motor_field()
 
     def validate(self) -> None:
         if not self.cog_offset < self.wheelbase:

@@ -27,16 +27,14 @@ from typing import Sequence
 
 import numpy as np
 
-from ._common import (actuator_field, motor_field, torque_field, wheel_radius_field,
-                      wheel_separation_field)
+from ._common import ActuatedParams, wheel_radius_field, wheel_separation_field
 from .base import DifferentialWheels, FloatArray, WheeledModel
-from ..actuators import DCMotorParams, TorqueActuatorParams
 from ..friction import GRAVITY, smooth_sign
-from ..params import param, ParamsBase
+from ..params import param
 
 
 @dataclasses.dataclass(frozen=True)
-class DiffDriveParams(ParamsBase):
+class DiffDriveParams(ActuatedParams):
     """Parameters of ``diff_drive`` (defaults: the small indoor robot of reference §2)."""
 
     SECTION = 'diff_drive'
@@ -53,9 +51,6 @@ class DiffDriveParams(ParamsBase):
                                       '(load m g / 2 per wheel)', ge=0.0)
     friction_smoothing: float = param(0.05, 'rad/s', 'wheel speed over which Coulomb and rolling '
                                       'friction ramp up (tanh)', gt=0.0)
-    actuator: str = actuator_field()
-    torque: TorqueActuatorParams = torque_field()
-    motor: DCMotorParams = motor_field()
 
 
 class DiffDrive(DifferentialWheels, WheeledModel):

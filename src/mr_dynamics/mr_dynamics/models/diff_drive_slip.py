@@ -29,16 +29,14 @@ import dataclasses
 import math
 from typing import Sequence
 
-from ._common import (actuator_field, motor_field, torque_field, wheel_radius_field,
-                      wheel_separation_field)
+from ._common import ActuatedParams, wheel_radius_field, wheel_separation_field
 from .base import DifferentialWheels, FloatArray, WheeledModel
-from ..actuators import DCMotorParams, TorqueActuatorParams
 from ..friction import GRAVITY
-from ..params import param, ParamsBase
+from ..params import param
 
 
 @dataclasses.dataclass(frozen=True)
-class DiffDriveSlipParams(ParamsBase):
+class DiffDriveSlipParams(ActuatedParams):
     """Parameters of ``diff_drive_slip`` (defaults: reference §3, the robot of diff_drive)."""
 
     SECTION = 'diff_drive_slip'
@@ -61,9 +59,6 @@ class DiffDriveSlipParams(ParamsBase):
                                        gt=0.0)
     friction_smoothing: float = param(0.01, 'm/s', 'speed over which rolling resistance ramps '
                                       'up (tanh)', gt=0.0)
-    actuator: str = actuator_field()
-    torque: TorqueActuatorParams = torque_field()
-    motor: DCMotorParams = motor_field()
 
     def validate(self) -> None:
         if not self.cog_offset < self.caster_offset:

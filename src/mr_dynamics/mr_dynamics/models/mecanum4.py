@@ -22,15 +22,14 @@ import math
 
 import numpy as np
 
-from ._common import actuator_field, motor_field, torque_field, wheel_radius_field
+from ._common import ActuatedParams, wheel_radius_field
 from .base import FloatArray
 from .holonomic import HolonomicWheeledModel
-from ..actuators import DCMotorParams, TorqueActuatorParams
-from ..params import param, ParamsBase
+from ..params import param
 
 
 @dataclasses.dataclass(frozen=True)
-class Mecanum4Params(ParamsBase):
+class Mecanum4Params(ActuatedParams):
     """Parameters of ``mecanum4`` (defaults: reference §6, an 8 kg mecanum base)."""
 
     SECTION = 'mecanum4'
@@ -48,9 +47,6 @@ class Mecanum4Params(ParamsBase):
     friction_x: float = param(0.0, 'N·s/m', 'body viscous friction along x', ge=0.0)
     friction_y: float = param(0.0, 'N·s/m', 'body viscous friction along y', ge=0.0)
     friction_yaw: float = param(0.0, 'N·m·s/rad', 'body viscous friction about z', ge=0.0)
-    actuator: str = actuator_field()
-    torque: TorqueActuatorParams = torque_field()
-    motor: DCMotorParams = motor_field()
 
 
 class Mecanum4(HolonomicWheeledModel):

@@ -20,15 +20,14 @@ import math
 
 import numpy as np
 
-from ._common import actuator_field, motor_field, torque_field, wheel_radius_field
+from ._common import ActuatedParams, wheel_radius_field
 from .base import FloatArray
 from .holonomic import HolonomicWheeledModel
-from ..actuators import DCMotorParams, TorqueActuatorParams
-from ..params import param, ParamsBase, vector
+from ..params import param, vector
 
 
 @dataclasses.dataclass(frozen=True)
-class Omni3Params(ParamsBase):
+class Omni3Params(ActuatedParams):
     """Parameters of ``omni3`` (defaults: reference §5)."""
 
     SECTION = 'omni3'
@@ -44,9 +43,6 @@ class Omni3Params(ParamsBase):
     friction_x: float = param(0.0, 'N·s/m', 'body viscous friction along x', ge=0.0)
     friction_y: float = param(0.0, 'N·s/m', 'body viscous friction along y', ge=0.0)
     friction_yaw: float = param(0.0, 'N·m·s/rad', 'body viscous friction about z', ge=0.0)
-    actuator: str = actuator_field()
-    torque: TorqueActuatorParams = torque_field()
-    motor: DCMotorParams = motor_field()
 
     def validate(self) -> None:
         rank = np.linalg.matrix_rank(np.array([[-math.sin(t), math.cos(t), 1.0]

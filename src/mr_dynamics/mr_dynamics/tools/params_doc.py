@@ -1,0 +1,63 @@
+# Copyright 2026 mr_dynamics developers
+# SPDX-License-Identifier: Apache-2.0
+"""Print the README's kinds-and-parameters section (Markdown) from the parameter dataclasses.
+
+    python -m mr_dynamics.tools.params_doc > /tmp/kinds.md
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from .. import models
+from ..actuators import DCMotorParams, TorqueActuatorParams
+from ..params import describe
+
+
+def _value(value: Any) -> str:
+    if isinstance(value, str):
+        return value
+    if isinstance(value, tuple):
+        return ', '.join(f'{v:.4g}' for v in value)
+    return f'{value:g}'
+
+
+def _table(cls: Any) -> list[str]:
+    lines = ['| parameter | default | unit | range | meaning |', '|---|---|---|---|---|']
+    for row in describe(cls):
+        if row['kind'] != 'nested':
+            lines.append(f'| `{row["name"]}` | {_value(row["default"])} | {row["unit"]} | '
+                         f'{row["range"].split(" [")[0]} | {row["description"]} |')
+    return lines
+
+
+def markdown() -> str:
+    """The section's text."""
+    lines = ['| kind | description | inputs |', '|---|---|---|']
+    built = {kind: models.create(kind) for kind in models.KINDS}
+    for kind, model in built.items():
+        lines.append(f'| `{kind}` | {model.description} | `{", ".join(model.input_names)}` '
+                     f'[{model.input_unit}] |')
+    for kind, model in built.items():
+        lines += ['', f'### `{kind}`: {model.description}', '',
+                  f'States `{", ".join(model.state_names)}`; inputs '
+                  f'`{", ".join(model.input_names)}` [{model.input_unit}]; wheel joints '
+                  f'`{", ".join(model.wheel_joint_names)}`. Config: '
+                  f'`config/robots/{kind}.yaml`.', '']
+        lines += _table(model.Params)
+    for title, cls in (('`torque.*` (actuator: torque)', TorqueActuatorParams),
+                       ('`motor.*` (actuator: dc_motor)', DCMotorParams)):
+        lines += ['', f'### Actuator parameters {title}', '',
+                  'Every wheeled kind (all but `unicycle` and `first_order`) takes '
+                  '`actuator: torque | dc_motor`.', '']
+        lines += _table(cls)
+    return '\n'.join(lines) + '\n'
+
+
+def main() -> None:
+    """Print :func:`markdown`."""
+    print(markdown(), end='')
+
+
+if __name__ == '__main__':
+    main()
