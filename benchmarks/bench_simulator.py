@@ -105,9 +105,12 @@ def run_simulator(mode: str, extra: list[str], duration: float, warmup: float,
             'rss_growth_mb': (rss1 - rss0) / 1e6}
 
 
-CASES = [('realtime', 'realtime, defaults (/clock 1 kHz)', []),
-         ('fast', 'fast, defaults (/clock 1 kHz)', []),
-         ('fast', 'fast, all publishing at 100 Hz', ['-p', 'clock_publish_rate:=100.0'])]
+CASES = {'realtime': ('realtime', 'realtime, defaults (/clock 1 kHz)', []),
+         'realtime_fifo': ('realtime', 'realtime, loop_priority 10 (SCHED_FIFO)',
+                           ['-p', 'loop_priority:=10']),
+         'fast': ('fast', 'fast, defaults (/clock 1 kHz)', []),
+         'fast100': ('fast', 'fast, all publishing at 100 Hz',
+                     ['-p', 'clock_publish_rate:=100.0'])}
 
 
 def model_step_us(repeats: int) -> float:
@@ -127,11 +130,14 @@ def main() -> None:
     parser.add_argument('--duration', type=float, default=60.0, help='measured window [s]')
     parser.add_argument('--warmup', type=float, default=3.0, help='ignored start-up [s]')
     parser.add_argument('--repeats', type=int, default=3, help='runs per figure (median)')
+    parser.add_argument('--cases', default='realtime,realtime_fifo,fast,fast100',
+                        help='comma-separated subset of ' + ', '.join(CASES))
     args = parser.parse_args()
+    wanted = args.cases.split(',')
     rclpy.init()
     node = rclpy.create_node('bench_simulator')
     rows = []
-    for mode, label, extra in CASES:
+    for mode, label, extra in (CASES[name] for name in wanted):
         runs = [run_simulator(mode, extra, args.duration, args.warmup, node)
                 for _ in range(args.repeats)]
         rows.append((label, {k: statistics.median(r[k] for r in runs) for k in runs[0]}))

@@ -5,6 +5,7 @@
 from __future__ import annotations
 
 import gc
+import os
 import sys
 import threading
 import time
@@ -98,6 +99,9 @@ class SimulatorNode(Node):
         self.publish_tf = declare(self, 'enable_odom_tf', True, 'broadcast odom -> base on /tf')
         self.publish_clock = declare(self, 'publish_clock', True, 'publish /clock (one '
                                      'simulator per ROS graph should)')
+        self.loop_priority = int(declare(self, 'loop_priority', 0, 'SCHED_FIFO priority of '
+                                         'the realtime loop thread (1-99; needs CAP_SYS_NICE); '
+                                         '0: normal scheduling'))
         self.pose_cov = self._diagonal('pose_covariance_diagonal', 1e-3)
         self.twist_cov = self._diagonal('twist_covariance_diagonal', 1e-3)
 
@@ -292,7 +296,17 @@ class SimulatorNode(Node):
 
     _fault_logged = False
 
+    def _raise_priority(self) -> None:
+        """Run this (the loop) thread under SCHED_FIFO if asked, for prompt wake-ups."""
+        if self.loop_priority <= 0:
+            return
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.loop_priority))
+        except (OSError, AttributeError) as err:
+            self.get_logger().warn(f'loop_priority = {self.loop_priority}: not applied ({err})')
+
     def _run(self) -> None:
+        self._raise_priority()
         while not self._stop.is_set():
             if self.paused or self.sim.fault:
                 self._wake.wait(0.05)
