@@ -61,19 +61,26 @@ def stepper(method: str) -> Callable[..., FloatArray]:
         raise ValueError(f'method = {method!r}: unknown; valid: {", ".join(METHODS)}') from None
 
 
-def model_stepper(model: Model, method: str) -> Callable[[FloatArray, FloatArray, float],
-                                                         FloatArray]:
-    """``advance(x, u, dt) -> x_next`` for ``model``: on plain lists when the model has
-    ``f_list`` (same arithmetic, several times less overhead for small systems)."""
+def list_stepper(model: Model, method: str) -> Callable[[list, list, float], list]:
+    """``advance(x, u, dt) -> x_next`` on plain lists of floats, through the model's
+    ``f_list`` where it has one (same arithmetic as the array path, several times less
+    overhead for small systems), else through ``f`` on arrays."""
     stepper(method)  # validates the name
     f_list = getattr(model, 'f_list', None)
     if f_list is None:
         array_step = _STEPPERS[method]
-        return lambda x, u, dt: array_step(model.f, np.asarray(x, dtype=float),
-                                           np.asarray(u, dtype=float), dt)
+        return lambda x, u, dt: array_step(model.f, np.array(x, dtype=float),
+                                           np.array(u, dtype=float), dt).tolist()
     list_step = _LIST_STEPPERS[method]
-    return lambda x, u, dt: np.array(list_step(f_list, np.asarray(x, dtype=float).tolist(),
-                                               np.asarray(u, dtype=float).tolist(), dt))
+    return lambda x, u, dt: list_step(f_list, x, u, dt)
+
+
+def model_stepper(model: Model, method: str) -> Callable[[FloatArray, FloatArray, float],
+                                                         FloatArray]:
+    """``advance(x, u, dt) -> x_next`` for ``model`` on arrays (see :func:`list_stepper`)."""
+    advance = list_stepper(model, method)
+    return lambda x, u, dt: np.array(advance(np.asarray(x, dtype=float).tolist(),
+                                             np.asarray(u, dtype=float).tolist(), dt))
 
 
 def step(model: Model | Callable[[FloatArray, FloatArray], FloatArray], x: FloatArray,

@@ -15,7 +15,7 @@ from typing import Sequence
 import numpy as np
 
 from . import integrators
-from .models.base import FloatArray, Model
+from .models.base import FloatArray, Model, wrap_angle
 from .odometry import EncoderOdometry
 
 
@@ -37,9 +37,11 @@ class Simulation:
         self.dt = dt
         self.dt_ns = int(round(dt * 1e9))
         self.method = method
-        self._advance = integrators.model_stepper(model, method)
+        self._advance = integrators.list_stepper(model, method)
         self.command_timeout_ns = int(round(command_timeout * 1e9))
         self.initial_state = model.with_pose(model.default_state(), *initial_pose)
+        self._wrapped = model.wrapped_indices
+        self._x_array: FloatArray | None = None
         self.low, self.high = model.input_limits()
         self.zero_input = np.zeros(len(model.input_names))
         self.saturated_count = 0
@@ -55,6 +57,18 @@ class Simulation:
         self.reset(reset_time=True)
 
     # --- time and state -------------------------------------------------------------------
+    @property
+    def x(self) -> FloatArray:
+        """The state (an array; kept as a list internally, converted once per change)."""
+        if self._x_array is None:
+            self._x_array = np.array(self._state)
+        return self._x_array
+
+    @x.setter
+    def x(self, value: FloatArray) -> None:
+        self._state = [float(v) for v in value]
+        self._x_array = None
+
     @property
     def time_ns(self) -> int:
         """Sim time [ns] = step × dt."""
@@ -117,13 +131,15 @@ class Simulation:
         """Advance one step; False (and ``fault`` set) if the result is not finite."""
         if self.fault:
             return False
-        x = self._advance(self.x, self.applied_input(), self.dt)
-        if not math.isfinite(x.sum()):  # any nan or inf makes the sum non-finite
+        x = self._advance(self._state, self.applied_input().tolist(), self.dt)
+        if not math.isfinite(sum(x)):  # any nan or inf makes the sum non-finite
             bad = [n for n, v in zip(self.model.state_names, x) if not math.isfinite(v)]
             self.fault = (f'state became non-finite at step {self.step_count + 1} '
                           f'(t = {self.time_ns / 1e9:.3f} s): {", ".join(bad)}')
             return False
-        self.x = self.model.wrap(x, in_place=True)
+        for i in self._wrapped:
+            x[i] = wrap_angle(x[i])
+        self._state, self._x_array = x, None
         self.step_count += 1
         if self.step_count % self.odometry_every == 0:
             self.odometry.update(self.model.wheel_positions(self.x),
