@@ -93,7 +93,8 @@ def test_bad_nested_actuator_parameters_are_rejected(kind, section, name, value)
 
 
 def test_bad_choice_and_unknown_nested_parameter():
-    with pytest.raises(ValueError, match="actuator = 'hydraulic': must be one of torque, dc_motor"):
+    with pytest.raises(ValueError,
+                       match="actuator = 'hydraulic': must be one of torque, dc_motor"):
         models.create('diff_drive', actuator='hydraulic')
     with pytest.raises(ValueError, match='diff_drive.motor: unknown parameter'):
         models.create('diff_drive', motor={'kv': 3})

@@ -43,7 +43,10 @@ def test_unsaturated_inputs_reproduce_the_desired_twist_rate(kind, params):
 
 
 def test_reference_model_formula_for_the_diff_drive():
-    """τ_r,l = (r/2)(F_d ± T_d/a), F_d = m_v v̇ - m b ω² + β_v v, T_d = I_ω ω̇ + m b v ω + β_ω ω."""
+    """τ_r,l = (r/2)(F_d ± T_d/a); F_d = m_v v̇ - m b ω² + β_v v, T_d = I_ω ω̇ + m b v ω + β_ω ω.
+
+    (reference §8.9)
+    """
     model = models.create('diff_drive', cog_offset=0.05)
     x = model.default_state()
     x[3], x[4] = 0.4, 1.5

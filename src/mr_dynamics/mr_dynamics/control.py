@@ -159,7 +159,9 @@ class InverseDynamicsController:
         self.integral = np.zeros(3)
 
     def update_matrix(self, x: FloatArray) -> None:
-        """Re-linearise at the robot state ``x``: cache the pseudo-inverse of A (the input-to-twist-rate map).
+        """Re-linearise at the robot state ``x``: cache the pseudo-inverse of A.
+
+        A is the input-to-twist-rate map.
 
         A depends on the state only through the geometry (not at all for the diff drive), so
         callers refresh it when a new measured state arrives, not at every tick.

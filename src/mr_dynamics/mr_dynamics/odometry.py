@@ -47,7 +47,8 @@ class EncoderOdometry:
             self.y += dx * s + dy * c
         else:  # constant body twist over the interval: an exact circular arc
             sin_d, cos_d = math.sin(dyaw), math.cos(dyaw)
-            fx, fy = (dx * sin_d + dy * (cos_d - 1.0)) / dyaw, (dx * (1.0 - cos_d) + dy * sin_d) / dyaw
+            fx = (dx * sin_d + dy * (cos_d - 1.0)) / dyaw
+            fy = (dx * (1.0 - cos_d) + dy * sin_d) / dyaw
             c, s = math.cos(self.yaw), math.sin(self.yaw)
             self.x += fx * c - fy * s
             self.y += fx * s + fy * c

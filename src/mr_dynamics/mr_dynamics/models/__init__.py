@@ -56,7 +56,8 @@ def create(kind: str, **params: Any) -> Model:
     return cls(cls.Params.from_dict(params))
 
 
-__all__ = ['KINDS', 'REGISTRY', 'CarLike', 'CarLikeParams', 'FloatArray', 'Model', 'WheeledModel', 'create', 'model_class',
+__all__ = ['KINDS', 'REGISTRY', 'CarLike', 'CarLikeParams', 'FloatArray', 'Model', 'WheeledModel',
+           'create', 'model_class',
            'wrap_angle', 'yaw_quaternion', 'DiffDrive', 'DiffDriveParams', 'DiffDriveSlip',
            'DiffDriveSlipParams', 'FirstOrder',
            'FirstOrderParams', 'Mecanum4', 'Mecanum4Params', 'Omni3', 'Omni3Params', 'Unicycle',

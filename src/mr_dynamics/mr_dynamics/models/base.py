@@ -171,7 +171,7 @@ class Model:
         return self.kinetic_energy(x, u)
 
     def power(self, x: FloatArray, u: FloatArray) -> tuple[float, float]:
-        """(power supplied by the inputs, power dissipated) [W]; d energy/dt is their difference."""
+        """(power supplied by the inputs, power dissipated) [W]: d(energy)/dt = their gap."""
         raise NotImplementedError
 
     def __repr__(self) -> str:
@@ -179,7 +179,7 @@ class Model:
 
 
 class DifferentialWheels:
-    """Mixin: two wheels (left, right) at ±half_track from the base origin, rolling without slip."""
+    """Mixin: two wheels (left, right) at ±half_track from the base origin, rolling, no slip."""
 
     params: Any
     half_track: float

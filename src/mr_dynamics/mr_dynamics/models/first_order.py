@@ -89,7 +89,7 @@ class FirstOrder(DifferentialWheels, Model):
         return 0.5 * self.params.mass * v * v + 0.5 * self.params.inertia * w * w
 
     def power(self, x: FloatArray, u: FloatArray) -> tuple[float, float]:
-        """Power of the equivalent mass-damper: supplied m_v v K_v u_v / τ_v + ..., lost m_v v²/τ_v."""
+        """Power of the equivalent mass-dampers: in m_v v K_v u_v/τ_v + …, lost m_v v²/τ_v."""
         p = self.params
         v, w = float(x[3]), float(x[4])
         supplied = (p.mass * v * p.linear_gain * float(u[0]) / p.linear_time_constant
@@ -116,5 +116,6 @@ def from_dc_drive(model: Model) -> FirstOrderParams:
     m_v, i_w = model.effective_mass, model.effective_inertia  # type: ignore[attr-defined]
     return FirstOrderParams(
         linear_time_constant=m_v * r * r / (2.0 * b_e), linear_gain=drive * r / b_e,
-        angular_time_constant=i_w * r * r / (2.0 * a * a * b_e), angular_gain=drive * r / (a * b_e),
+        angular_time_constant=i_w * r * r / (2.0 * a * a * b_e),
+        angular_gain=drive * r / (a * b_e),
         wheel_radius=r, wheel_separation=p.wheel_separation, mass=m_v, inertia=i_w)

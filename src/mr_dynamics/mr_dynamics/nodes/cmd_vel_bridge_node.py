@@ -44,7 +44,8 @@ class CmdVelBridge(Node):
         for i, axis in enumerate(AXES):
             limits.append(with_default_acceleration(AxisLimits(*(float(declare(
                 self, f'{axis}.{name}', math.nan, f'{axis} {name.replace("_", " ")} (NaN: '
-                'none; an unset acceleration is Nav2 velocity_smoother\'s 2.5 m/s², 3.2 rad/s², at most '
+                'none; an unset acceleration is Nav2 velocity_smoother\'s 2.5 m/s², 3.2 rad/s², '
+                'at most '
                 'half what the actuators give) '
                 '[m/s, rad/s, /s]')) for name in (
                     'max_velocity', 'min_velocity', 'max_acceleration', 'max_deceleration'))),
