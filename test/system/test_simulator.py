@@ -251,6 +251,7 @@ def test_realtime_mode_runs_and_shuts_down_on_sigint(launch, test_node):
 
 
 @pytest.mark.parametrize('content, expected', [
+    ('model: {kind: diff_drive\n', 'cannot read parameters'),
     ('model:\n      kind: diff_drive\n      wheel_radius: -0.05\n',
      'diff_drive.wheel_radius = -0.05: out of range, must be > 0 [m]'),
     ('model:\n      kind: hovercraft\n', "unknown model kind 'hovercraft'"),
@@ -297,3 +298,11 @@ def test_slip_robot_reports_slip_and_its_odometry_drifts_on_ice(launch, test_nod
                                                if m.header.stamp == stamp), None))
     # Encoders count the spinning wheels: odometry runs far ahead of the true pose.
     assert odom.pose.pose.position.x > 3 * state.pose.position.x > 0
+
+
+def test_missing_parameter_file_exits_with_one_clear_line(launch, tmp_path):
+    path = tmp_path / 'absent.yaml'
+    proc = launch('simulator', '--params-file', str(path))
+    assert proc.proc.wait(20) == 2
+    lines = [line for line in proc.output().splitlines() if 'error' in line]
+    assert len(lines) == 1 and str(path) in lines[0] and 'No such file' in lines[0]

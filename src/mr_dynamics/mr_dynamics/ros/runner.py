@@ -9,9 +9,13 @@ import sys
 from typing import Any, Callable, Sequence
 
 import rclpy
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
+
+from .. import config
+from .params import params_files
 
 
 class _StopFlag:
@@ -43,8 +47,14 @@ def run(name: str, make_node: Callable[[list[str] | None], Node],
     spinning) and ``stop()`` (called before destruction, while the context is still valid).
     """
     args = list(args) if args is not None else None
-    # Own SIGINT/SIGTERM handling, so that stop() runs before the context shuts down.
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    try:  # unreadable params files: one line naming the file, not rcl's traceback
+        for path in params_files(args):
+            config.ros_parameters(path)
+        # Own SIGINT/SIGTERM handling, so that stop() runs before the context shuts down.
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except (ValueError, RCLError) as err:
+        print(f'[{name}] error: {err}', file=sys.stderr)
+        sys.exit(2)
     flag = _StopFlag()
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, flag)
