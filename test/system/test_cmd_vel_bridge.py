@@ -169,3 +169,27 @@ def test_every_robot_config_drives_straight_and_turns(launch, test_node, robot):
     samples = loop.drive(1.5, lambda t: (0.5, 0.8))  # a car steers 0.39 rad for this
     assert samples[-1, 1] == pytest.approx(0.5, abs=0.01)
     assert samples[-1, 2] == pytest.approx(0.8, abs=0.02)
+
+
+def test_velocity_interface_drives_the_servo_through_inverse_kinematics(launch, test_node):
+    robot = os.path.join(ROBOTS, 'mecanum4.yaml')
+    ns = 'ikvel'
+    launch('simulator', '-r', f'__ns:=/{ns}', '--params-file', robot,
+           '-p', 'velocity_servo_gain:=0.5', '-p', f'joint_commands_topic:=/{ns}/joint_commands')
+    launch('cmd_vel_bridge', '-r', f'__ns:=/{ns}', '--params-file', robot,
+           '-p', 'command_interface:=velocity', '-p', f'joint_commands_topic:=/{ns}/joint_commands')
+    cmd = test_node.create_publisher(Twist, f'/{ns}/cmd_vel', 10)
+    states = Latest()
+    test_node.create_subscription(RobotState, f'/{ns}/robot_state', states, 10)
+    spin_until(test_node, lambda: states.last is not None and cmd.get_subscription_count() > 0,
+               15.0)
+    twist = Twist()
+    twist.linear.x, twist.linear.y = 0.1, 0.2
+    start = time.monotonic()
+    while time.monotonic() - start < 2.5:
+        cmd.publish(twist)
+        spin_for(test_node, 0.05)
+    state = states.last
+    assert state.twist.linear.x == pytest.approx(0.1, abs=0.01)
+    assert state.twist.linear.y == pytest.approx(0.2, abs=0.01)
+    assert abs(state.twist.angular.z) < 0.01

@@ -159,3 +159,17 @@ def test_bad_geometry_is_rejected(kind, params):
     name = next(iter(params))
     with pytest.raises(ValueError, match=f'{kind}.{name} = '):
         models.create(kind, **params)
+
+
+@pytest.mark.parametrize('kind', ['mecanum4', 'omni3'])
+def test_inverse_kinematics_through_the_wheel_servo_translates_without_rotating(kind):
+    from mr_dynamics.simulation import Simulation
+    robot = models.create(kind)
+    sim = Simulation(robot, robot.wheel_joint_names, 1e-3, command_timeout=100.0,
+                     velocity_servo_gain=0.5)
+    twist = [0.2, -0.3, 0.0]
+    sim.hold_velocity(robot.inverse_kinematics(twist))
+    for _ in range(4000):
+        sim.step()
+    assert abs(sim.x[2]) < 1e-9  # heading unchanged
+    np.testing.assert_allclose(robot.body_twist(sim.x), twist, atol=0.02 * 0.3)

@@ -189,6 +189,12 @@ class DifferentialWheels:
         w_l, w_r = float(wheel_speeds[0]), float(wheel_speeds[1])
         return 0.5 * r * (w_l + w_r), 0.0, 0.5 * r * (w_r - w_l) / a
 
+    def inverse_kinematics(self, twist: Sequence[float]) -> FloatArray:
+        """Wheel rates (left, right) [rad/s] for the body twist (vx, vy, ω); vy is ignored."""
+        r, a = self.params.wheel_radius, self.half_track
+        v, w = float(twist[0]), float(twist[2])
+        return np.array([(v - a * w) / r, (v + a * w) / r])
+
 
 class WheeledModel(Model):
     """A model whose inputs drive wheels through an actuator (torque source or DC motor).

@@ -16,6 +16,7 @@ import numpy as np
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
 
 from .. import integrators
 from ..control import (AXES, AxisLimits, default_gain, InverseDynamicsController,
@@ -76,6 +77,18 @@ class CmdVelBridge(Node):
         self._active = False
         self._new_state = True
         self._last_warned: dict[str, float] = {}
+        self.interface = declare(self, 'command_interface', 'effort', 'effort: wheel torques '
+                                 '(or voltages) on wheel_commands by inverse dynamics; velocity: '
+                                 'wheel speeds by inverse kinematics on joint_commands_topic, '
+                                 'for the simulator\'s velocity servo (velocity_servo_gain > 0)')
+        if self.interface not in ('effort', 'velocity') or (
+                self.interface == 'velocity' and not hasattr(model, 'inverse_kinematics')):
+            raise ValueError(f'command_interface = {self.interface!r}: must be effort, or '
+                             'velocity for a kind with inverse_kinematics (diff drives, omni3, '
+                             'mecanum4)')
+        self._pub_velocity = self.create_publisher(JointState, declare(
+            self, 'joint_commands_topic', '/robot_joint_commands', 'where velocity commands '
+            'go (command_interface: velocity)'), 10)
         self._pub = self.create_publisher(WheelCommand, 'wheel_commands', 10)
         self._pub_limited = (self.create_publisher(TwistStamped, 'cmd_vel_out', 10) if declare(
             self, 'publish_limited_velocity', False, 'publish the limited reference twist on '
@@ -175,7 +188,7 @@ class CmdVelBridge(Node):
             return
         dt = min(dt, 0.1)
         fresh = self._cmd_ns is not None and now - self._cmd_ns <= self.timeout_ns
-        x = self._predicted_state(now)
+        x = self._predicted_state(now) if self.interface == 'effort' else self._x
         twist = np.array(self.model.body_twist(x, self._u if self.controller.kinematic
                                                else None))
         if fresh and not self._active:  # (re)start from where the robot is
@@ -188,8 +201,12 @@ class CmdVelBridge(Node):
         self.reference.update(target, dt)
         if not fresh and not self.reference.value.any() and np.all(np.abs(twist) < STOPPED):
             self._u = np.zeros(len(self.model.input_names))
-            self._publish(now)  # one last zero command, then stop commanding torque
+            # One last zero command, then stop commanding.
+            self._publish_velocity(now) if self.interface == 'velocity' else self._publish(now)
             self._active = False
+            return
+        if self.interface == 'velocity':
+            self._publish_velocity(now)
             return
         self._u = self.controller.compute(x, self.reference.value, self.reference.rate, dt,
                                           fresh_matrix=self._new_state)
@@ -205,6 +222,13 @@ class CmdVelBridge(Node):
             out.twist.linear.x, out.twist.linear.y, out.twist.angular.z = \
                 (float(v) for v in self.reference.value)
             self._pub_limited.publish(out)
+
+    def _publish_velocity(self, now_ns: int) -> None:
+        """Wheel speeds of the reference twist (inverse kinematics) for the velocity servo."""
+        msg = JointState(name=list(self.joints),
+                         velocity=self.model.inverse_kinematics(self.reference.value).tolist())
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(now_ns, 1_000_000_000)
+        self._pub_velocity.publish(msg)
 
     def _publish(self, now_ns: int) -> None:
         self._sent.append((now_ns, self._u))
