@@ -156,8 +156,14 @@ def _as_nested(owner: str, name: str, value: Any, cls: type) -> Any:
 
 
 def ordered_fields(cls: type[ParamsBase]) -> list[dataclasses.Field[Any]]:
-    """The fields, the model's own numbers first, then choices and nested sections."""
-    return sorted(dataclasses.fields(cls), key=lambda f: f.metadata.get('kind') != 'number')
+    """The fields for listings: the class's own numbers, then inherited numbers, then choices
+    and nested sections (dataclasses put inherited fields first)."""
+    own = set(vars(cls).get('__annotations__', {}))
+
+    def rank(f: dataclasses.Field[Any]) -> int:
+        return 0 if f.metadata.get('kind') == 'number' and f.name in own else \
+            1 if f.metadata.get('kind') in ('number', 'vector') else 2
+    return sorted(dataclasses.fields(cls), key=rank)
 
 
 def describe(cls: type[ParamsBase]) -> list[dict[str, Any]]:

@@ -14,12 +14,27 @@ equations in the body frame are (reference §5 and §6)::
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import ClassVar, Sequence
 
 import numpy as np
 
+from ._common import ActuatedParams
 from .base import FloatArray, WheeledModel
+from ..params import param
+
+
+@dataclasses.dataclass(frozen=True)
+class HolonomicParams(ActuatedParams):
+    """Wheel and body friction parameters shared by omni3 and mecanum4."""
+
+    wheel_inertia: float = param(3e-4, 'kg·m²', 'spin inertia per wheel (plus reflected '
+                                 'rotor; dc_motor adds N²·motor.rotor_inertia)', ge=0.0)
+    viscous_friction: float = param(2e-3, 'N·m·s/rad', 'viscous friction β per wheel', ge=0.0)
+    friction_x: float = param(0.0, 'N·s/m', 'body viscous friction along x', ge=0.0)
+    friction_y: float = param(0.0, 'N·s/m', 'body viscous friction along y', ge=0.0)
+    friction_yaw: float = param(0.0, 'N·m·s/rad', 'body viscous friction about z', ge=0.0)
 
 
 class HolonomicWheeledModel(WheeledModel):

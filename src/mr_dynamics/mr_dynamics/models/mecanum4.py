@@ -22,14 +22,14 @@ import math
 
 import numpy as np
 
-from ._common import ActuatedParams, wheel_radius_field
+from ._common import wheel_radius_field
 from .base import FloatArray
-from .holonomic import HolonomicWheeledModel
+from .holonomic import HolonomicParams, HolonomicWheeledModel
 from ..params import param
 
 
 @dataclasses.dataclass(frozen=True)
-class Mecanum4Params(ActuatedParams):
+class Mecanum4Params(HolonomicParams):
     """Parameters of ``mecanum4`` (defaults: reference §6, an 8 kg mecanum base)."""
 
     SECTION = 'mecanum4'
@@ -41,12 +41,6 @@ class Mecanum4Params(ActuatedParams):
                                     gt=0.0)
     roller_angle: float = param(math.pi / 4, 'rad', 'roller axis angle to the wheel axis',
                                 gt=0.0, lt=math.pi / 2)
-    wheel_inertia: float = param(3e-4, 'kg·m²', 'spin inertia per wheel (plus reflected '
-                                 'rotor; dc_motor adds N²·motor.rotor_inertia)', ge=0.0)
-    viscous_friction: float = param(2e-3, 'N·m·s/rad', 'viscous friction β per wheel', ge=0.0)
-    friction_x: float = param(0.0, 'N·s/m', 'body viscous friction along x', ge=0.0)
-    friction_y: float = param(0.0, 'N·s/m', 'body viscous friction along y', ge=0.0)
-    friction_yaw: float = param(0.0, 'N·m·s/rad', 'body viscous friction about z', ge=0.0)
 
 
 class Mecanum4(HolonomicWheeledModel):

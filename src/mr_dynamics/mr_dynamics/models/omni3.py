@@ -20,14 +20,14 @@ import math
 
 import numpy as np
 
-from ._common import ActuatedParams, wheel_radius_field
+from ._common import wheel_radius_field
 from .base import FloatArray
-from .holonomic import HolonomicWheeledModel
+from .holonomic import HolonomicParams, HolonomicWheeledModel
 from ..params import param, vector
 
 
 @dataclasses.dataclass(frozen=True)
-class Omni3Params(ActuatedParams):
+class Omni3Params(HolonomicParams):
     """Parameters of ``omni3`` (defaults: reference §5)."""
 
     SECTION = 'omni3'
@@ -40,9 +40,6 @@ class Omni3Params(ActuatedParams):
     wheel_inertia: float = param(2e-4, 'kg·m²', 'spin inertia per wheel (plus reflected '
                                  'rotor; dc_motor adds N²·motor.rotor_inertia)', ge=0.0)
     viscous_friction: float = param(1e-3, 'N·m·s/rad', 'viscous friction c per wheel', ge=0.0)
-    friction_x: float = param(0.0, 'N·s/m', 'body viscous friction along x', ge=0.0)
-    friction_y: float = param(0.0, 'N·s/m', 'body viscous friction along y', ge=0.0)
-    friction_yaw: float = param(0.0, 'N·m·s/rad', 'body viscous friction about z', ge=0.0)
 
     def validate(self) -> None:
         rank = np.linalg.matrix_rank(np.array([[-math.sin(t), math.cos(t), 1.0]
