@@ -16,11 +16,28 @@ mr_hash_files() {  # content hash of the given files/dirs (sorted, caches exclud
     | sort -z | xargs -0 sha256sum | sha256sum | cut -d' ' -f1)
 }
 
+mr_ensure_build_tools() {
+  # The interface packages compile C/C++ with CMake; Debian's packages provide them if missing.
+  local missing=()
+  command -v cmake >/dev/null || missing+=(cmake)
+  command -v g++ >/dev/null || missing+=(g++)
+  "$MR_PYTHON" -c 'import venv, ensurepip' 2>/dev/null || missing+=(python3-venv)
+  [[ ${#missing[@]} -eq 0 ]] && return 0
+  if [[ $(id -u) -eq 0 ]] && command -v apt-get >/dev/null; then
+    mr_log "installing ${missing[*]} with apt-get"
+    apt-get update -qq >&2 && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${missing[@]}" >&2
+  else
+    mr_log "missing ${missing[*]}: install them (e.g. sudo apt-get install ${missing[*]})"
+    return 1
+  fi
+}
+
 mr_ensure_venv() {
   local want have stamp="$MR_VENV/.mr_requirements.sha256"
   want=$(mr_hash_files requirements.txt constraints.txt)
   have=$(cat "$stamp" 2>/dev/null || true)
   if [[ -x "$MR_VENV/bin/python" && "$want" == "$have" ]]; then return 0; fi
+  mr_ensure_build_tools
   mr_log "installing the Python environment into $MR_VENV (pinned, about a minute)"
   [[ -x "$MR_VENV/bin/python" ]] || "$MR_PYTHON" -m venv "$MR_VENV"
   "$MR_VENV/bin/python" -m pip install -q --disable-pip-version-check \
