@@ -93,7 +93,7 @@ class DiffDrive(DifferentialWheels, WheeledModel):
         w_l, w_r = wheels
         beta, stick = self.params.viscous_friction, self._breakaway
         net_l, net_r = tau[0] - beta * w_l, tau[1] - beta * w_r
-        if stick:  # Coulomb + rolling resistance, tanh-smoothed (as resisting_torques)
+        if stick:  # resisting_torques, inlined on this hot path (tests check they agree)
             eps = self.params.friction_smoothing
             net_l -= stick * math.tanh(w_l / eps)
             net_r -= stick * math.tanh(w_r / eps)

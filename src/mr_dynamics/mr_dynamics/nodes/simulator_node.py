@@ -43,6 +43,7 @@ class SimulatorNode(Node):
         super().__init__('simulator', automatically_declare_parameters_from_overrides=True)
         self._lock = threading.RLock()
         self._last_warned: dict[str, float] = {}
+        self._fault_logged = False
         self._stop = threading.Event()
         self._wake = threading.Event()
         self._read_parameters(args)
@@ -293,8 +294,6 @@ class SimulatorNode(Node):
         self._counters['steps'] += 1
         self._publish_outputs()
         return True
-
-    _fault_logged = False
 
     def _raise_priority(self) -> None:
         """Run this (the loop) thread under SCHED_FIFO if asked, for prompt wake-ups."""
