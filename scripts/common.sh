@@ -11,8 +11,9 @@ MR_PYTHON=${MR_PYTHON:-python3}
 
 mr_log() { printf '[mr_dynamics] %s\n' "$*" >&2; }
 
-mr_hash_files() {  # content hash of the given files/dirs (sorted, caches excluded)
-  (cd "$MR_ROOT" && find "$@" -type f ! -path '*/__pycache__/*' ! -name '*.pyc' -print0 2>/dev/null \
+mr_hash_files() {  # content hash of the given files/dirs (sorted; caches and MR_HASH_SKIP excluded)
+  (cd "$MR_ROOT" && find "$@" -type f ! -path '*/__pycache__/*' ! -name '*.pyc' \
+    ${MR_HASH_SKIP:+! -path "$MR_HASH_SKIP"} -print0 2>/dev/null \
     | sort -z | xargs -0 sha256sum | sha256sum | cut -d' ' -f1)
 }
 
@@ -72,17 +73,29 @@ mr_underlay_has_tf2_msgs() {
 mr_ensure_build() {
   local want have stamp="$MR_ROOT/install/.mr_build.sha256" skip=()
   if mr_underlay_has_tf2_msgs; then skip=(--packages-skip tf2_msgs); fi
-  want=$(mr_hash_files src colcon.meta "$MR_VENV/.mr_requirements.sha256")"${skip[*]:-}"
+  # The Python package is symlink-installed: its modules are live, so editing them needs no
+  # rebuild; the package metadata, interfaces and robot files do.
+  want=$(MR_HASH_SKIP='src/mr_dynamics/mr_dynamics/*' mr_hash_files src config colcon.meta \
+    "$MR_VENV/.mr_requirements.sha256")"${skip[*]:-}"
   have=$(cat "$stamp" 2>/dev/null || true)
   if [[ "$want" == "$have" && -f "$MR_ROOT/install/setup.bash" ]]; then return 0; fi
   mr_log "building the colcon workspace ${skip[*]:+(underlay has tf2_msgs: ${skip[*]})}"
-  (cd "$MR_ROOT" && colcon --log-base log build --metas colcon.meta "${skip[@]}" \
+  (cd "$MR_ROOT" && colcon --log-base log build --symlink-install --metas colcon.meta "${skip[@]}" \
      --event-handlers console_cohesion- summary+ --cmake-args -DBUILD_TESTING=OFF >&2)
   echo "$want" > "$stamp"
 }
 
+mr_link_library() {
+  # The pure model library imports from the venv's Python without sourcing anything.
+  local site pth
+  site=$("$MR_VENV/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')
+  pth="$site/mr_dynamics_library.pth"
+  [[ "$(cat "$pth" 2>/dev/null)" == "$MR_ROOT/src/mr_dynamics" ]] || echo "$MR_ROOT/src/mr_dynamics" > "$pth"
+}
+
 mr_setup() {
   mr_ensure_venv
+  mr_link_library
   # shellcheck disable=SC1091
   source "$MR_VENV/bin/activate"
   # Workaround 1 of ROS_ON_PIP.md: point ament and CMake at the wheels' prefix.
