@@ -11,7 +11,7 @@
       wheelbase: 0.26
       cog_offset: 0.13
       wheel_radius: 0.05
-      wheel_inertia: 1.0e-4
+      wheel_inertia: 5.5e-5          # driven wheels; with the drivetrain's 4.5e-5, 1e-4 in all
       front_cornering_stiffness: 100.0
       rear_cornering_stiffness: 100.0
       friction_coefficient: 0.8
@@ -24,4 +24,5 @@
       actuator: torque
       torque:
         effort_limit: 0.5
+        reflected_inertia: 4.5e-5
     joints: [rear_wheel_joint, front_steering_joint]

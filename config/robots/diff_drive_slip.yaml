@@ -12,7 +12,7 @@
       wheel_separation: 0.28
       cog_offset: 0.0255
       caster_offset: 0.20
-      wheel_inertia: 1.275e-3
+      wheel_inertia: 3.75e-4         # bare wheel; the rotor's 9e-4 is torque.reflected_inertia
       viscous_friction: 5.0e-3
       rolling_resistance: 0.015
       friction_coefficient: 0.75
@@ -22,4 +22,5 @@
       actuator: torque
       torque:
         effort_limit: 2.88
+        reflected_inertia: 9.0e-4
     joints: [left_wheel_joint, right_wheel_joint]

@@ -54,7 +54,7 @@ def test_current_states_settle_to_the_quasi_static_current():
 
 def test_rotor_inertia_is_reflected_through_the_gear():
     robot = dc_drive(rotor_inertia=2e-6, gear_ratio=20.0)
-    assert robot.total_wheel_inertia == pytest.approx(1.275e-3 + 400 * 2e-6)
+    assert robot.total_wheel_inertia == pytest.approx(3.75e-4 + 400 * 2e-6)
 
 
 def test_first_order_model_is_exact_for_a_centred_dc_drive():
@@ -78,3 +78,70 @@ def test_first_order_model_is_exact_for_a_centred_dc_drive():
 def test_from_dc_drive_needs_a_dc_motor():
     with pytest.raises(ValueError, match='dc_motor'):
         from_dc_drive(models.create('diff_drive'))
+
+
+WHEELED = [kind for kind in models.KINDS if models.create(kind).actuator_kind != 'none']
+
+
+@pytest.mark.parametrize('kind', WHEELED)
+def test_default_dc_motor_robot_has_the_torque_robots_wheel_inertia(kind):
+    """The rotor is counted once: by whichever actuator drives the wheel."""
+    torque, motor = models.create(kind), models.create(kind, actuator='dc_motor')
+    assert motor.total_wheel_inertia == pytest.approx(torque.total_wheel_inertia, rel=1e-12)
+    assert torque.total_wheel_inertia > torque.params.wheel_inertia  # the drivetrain is there
+
+
+def test_readme_dc_motor_robot_has_the_reference_wheel_inertia():
+    """Reference §2: I_0 = I_w + N² J_m = 3.75e-4 + 9e-4 (it was 71 % too high)."""
+    robot = models.create('diff_drive', actuator='dc_motor', motor={'gear_ratio': 30.0})
+    assert robot.total_wheel_inertia == pytest.approx(1.275e-3, rel=1e-12)
+
+
+SWEEP = [(volts, speed) for volts in np.linspace(-12.0, 12.0, 25)
+         for speed in np.linspace(-40.0, 40.0, 33)]
+
+
+@pytest.mark.parametrize('inductance', [0.0, 1e-3])
+def test_the_motor_is_passive_and_its_power_adds_up(inductance):
+    """Over voltages and wheel speeds, regeneration included: loss >= 0, and
+    supplied = loss + wheel power + d(½ L i²)/dt exactly."""
+    robot = dc_drive(armature_inductance=inductance)
+    motor = robot.actuator
+    for volts, speed in SWEEP:
+        current = [(volts - 0.6 * speed) / 2.0 + 0.3] if inductance else []
+        supplied, lost = motor.power([volts], [speed], current)
+        tau, di = motor.torques([volts], [speed], current)
+        magnetic = inductance * current[0] * di[0] if inductance else 0.0
+        assert lost >= 0.0
+        assert supplied == pytest.approx(lost + tau[0] * speed + magnetic, abs=1e-12)
+
+
+def test_a_lightly_regenerating_motor_returns_less_than_the_wheel_gives():
+    motor = dc_drive().actuator
+    volts, speed = 11.8, 20.0  # just below the 12 V back-EMF: the wheel drives the motor
+    supplied, _ = motor.power([volts], [speed], [])
+    (tau,), _ = motor.torques([volts], [speed], [])
+    assert supplied < 0.0 and tau * speed < 0.0
+    assert abs(supplied) < abs(tau * speed) * 0.8 ** 2 * (1 + 1e-9)  # η on the way back
+
+
+def test_voltages_for_torques_invert_the_motor_both_ways():
+    motor = dc_drive().actuator
+    checked = 0
+    for speed in (-20.0, -3.0, 0.0, 5.0, 20.0):
+        for tau in (-2.0, -0.1, 0.0, 0.1, 2.0):
+            volts = motor.inputs_for_torques([tau], [speed])
+            if abs(volts[0]) <= 12.0:  # within the supply, where the inverse is exact
+                checked += 1
+                assert motor.torques(volts, [speed], [])[0][0] == pytest.approx(tau, abs=1e-12)
+    assert checked >= 15
+
+
+def test_velocity_feedforward_is_the_back_emf():
+    assert dc_drive().velocity_feedforward() == pytest.approx(0.02 * 30.0)
+    assert models.create('diff_drive').velocity_feedforward() == 0.0
+
+
+def test_a_motor_that_would_create_energy_is_rejected():
+    with pytest.raises(ValueError, match='diff_drive.motor.back_emf_constant = 0.01: must be'):
+        dc_drive(back_emf_constant=0.01)

@@ -12,7 +12,7 @@ import sys
 import numpy as np
 import pytest
 
-from mr_dynamics import models
+from mr_dynamics import integrators, models
 from mr_dynamics.params import describe
 
 WHEELED = [k for k in models.KINDS if issubclass(models.REGISTRY[k], models.WheeledModel)]
@@ -31,7 +31,7 @@ def test_every_kind_implements_the_api(kind):
     assert robot.wheel_speeds(x, u).shape == (len(robot.wheel_joint_names),)
     assert robot.wheel_positions(x).shape == (len(robot.wheel_joint_names),)
     assert robot.kinetic_energy(x, u) >= 0.0
-    if 'v' in robot.state_names:  # dynamic models at rest
+    if not robot.kinematic:  # dynamic models at rest
         assert robot.kinetic_energy(x) == 0.0
     assert dataclasses.is_dataclass(robot.params)
     with pytest.raises(dataclasses.FrozenInstanceError):
@@ -52,7 +52,7 @@ def bad_values(row):
     """Values that must be rejected for a numeric field, from its declared range."""
     text = row['range']
     values = [float('nan'), 'heavy', True]
-    if 'inf' not in str(row['default']):
+    if not row['allow_inf']:
         values.append(float('inf'))
     if '> 0' in text or '>= 0' in text:
         values.append(-1e-3)
@@ -136,3 +136,50 @@ def test_model_layer_imports_without_ros():
             'bad = [m for m in sys.modules if m.startswith(("rclpy", "rosidl")) or '
             'm.endswith("_msgs")]; print(bad); sys.exit(1 if bad else 0)')
     subprocess.run([sys.executable, '-c', code], check=True)
+
+
+@pytest.mark.parametrize('kind', models.KINDS)
+def test_every_kind_declares_its_capabilities(kind):
+    robot = models.create(kind)
+    assert models.REGISTRY[kind] is type(robot)
+    assert len(robot.input_units) == len(robot.input_names)
+    assert robot.actuator_kind in ('torque', 'dc_motor', 'none')
+    assert robot.kinematic == (kind == 'unicycle')
+    assert robot.steering_input == (1 if kind == 'car_like' else None)
+    assert robot.inputs_drive_wheels == (robot.actuator_kind != 'none'
+                                         and robot.steering_input is None)
+    assert robot.velocity_feedforward() == 0.0
+    assert (robot.no_slip_equivalent() is None) == (kind != 'diff_drive_slip')
+    if robot.actuator_kind != 'none':
+        motor = models.create(kind, actuator='dc_motor')
+        assert motor.actuator_kind == 'dc_motor' and motor.velocity_feedforward() > 0.0
+        assert motor.input_units[0] == 'V' and robot.input_units[0] == 'N·m'
+
+
+@pytest.mark.parametrize('kind', models.KINDS)
+def test_default_input_limits_are_finite(kind):
+    low, high = models.create(kind).input_limits()
+    assert np.all(np.isfinite(low)) and np.all(np.isfinite(high))
+    assert np.all(low < 0.0) and np.all(high > 0.0)
+
+
+@pytest.mark.parametrize('kind', models.KINDS)
+@pytest.mark.parametrize('actuator', ['torque', 'dc_motor'])
+def test_twist_rate_is_the_derivative_of_the_body_twist(kind, actuator):
+    robot = models.create(kind)
+    if robot.actuator_kind != 'none':
+        robot = models.create(kind, actuator=actuator)
+    elif actuator == 'dc_motor':
+        pytest.skip('no actuator')
+    _, high = robot.input_limits()
+    u = 0.3 * high
+    x0 = robot.moving_state((0.6, 0.1, 0.8), u)
+    dt = 1e-5
+    _, X = integrators.simulate(robot, x0, u, dt, 2 * dt)
+    twist = np.array([robot.body_twist(x, u) for x in X])
+    np.testing.assert_allclose(robot.twist_rate(X[1], u), (twist[2] - twist[0]) / (2 * dt),
+                               rtol=1e-5, atol=1e-4)
+    if robot.kinematic:
+        assert robot.twist_rate(X[1], u) == (0.0, 0.0, 0.0)
+    else:
+        assert np.any(np.abs(robot.twist_rate(X[1], u)) > 1e-3)  # a real test

@@ -50,7 +50,7 @@ def test_power_balance_in_the_dynamic_regime():
 
 def test_kinematic_regime_conserves_the_4a_energy():
     """4a: d/dt[½(m + I_Q tan²ψ / L²) v²] = F_d v (constraint forces do no work)."""
-    robot = models.create('car_like', wheel_inertia=0.0)
+    robot = models.create('car_like', wheel_inertia=0.0, torque={'reflected_inertia': 0.0})
     p = robot.params
     for _ in range(10):
         x = rolling(robot, RNG.uniform(-0.25, 0.25), RNG.uniform(-0.3, 0.3))
@@ -130,3 +130,34 @@ def test_bridge_law_steers_for_the_yaw_rate_and_drives_the_speed():
 def test_bad_geometry_is_rejected(params):
     with pytest.raises(ValueError, match=f'car_like.{next(iter(params))} = '):
         models.create('car_like', **params)
+
+
+def test_reverse_steering_turns_as_the_kinematic_bicycle_reversed():
+    """0.1 rad at -1 m/s: yaw rate about v tan ψ / L = -0.39 rad/s (was 0: α_f near ±π)."""
+    robot = models.create('car_like', rolling_resistance=0.0)
+    x = integrators.simulate(robot, rolling(robot, -1.0, 0.1), [0.0, 0.25], 1e-3, 2.0)[1][-1]
+    assert x[5] == pytest.approx(-1.0 * math.tan(0.1) / 0.26, rel=0.05)
+
+
+def test_straight_reverse_has_no_lateral_acceleration():
+    robot = models.create('car_like')
+    dx = robot.f(rolling(robot, -2.0), np.array([0.0, 0.0]))
+    assert dx[4] == 0.0 and dx[5] == 0.0  # was -7.85 m/s²: both tyres saturated sideways
+    assert robot.slip_angles(rolling(robot, -2.0)) == (0.0, 0.0)
+
+
+def test_stiff_tyres_in_reverse_turn_at_the_kinematic_rate():
+    robot = models.create('car_like', front_cornering_stiffness=1e4, rear_cornering_stiffness=1e4,
+                          friction_coefficient=100.0, rolling_resistance=0.0)
+    x = integrators.simulate(robot, rolling(robot, -2.0, 0.1), [0.0, 0.25], 1e-4, 1.0)[1][-1]
+    assert x[3] < -1.9  # still reversing
+    assert x[5] == pytest.approx(x[3] * math.tan(x[6]) / 0.26, rel=5e-3)
+
+
+def test_mirror_symmetry_in_reverse():
+    robot = models.create('car_like')
+    a = integrators.simulate(robot, rolling(robot, -1.5), [-0.05, 0.6], 1e-3, 2.0)[1]
+    b = integrators.simulate(robot, rolling(robot, -1.5), [-0.05, -0.6], 1e-3, 2.0)[1]
+    assert np.all(np.isfinite(a)) and abs(a[-1, 5]) > 0.5  # it turns
+    np.testing.assert_allclose(b[:, [0, 3]], a[:, [0, 3]], atol=1e-12)
+    np.testing.assert_allclose(b[:, [1, 2, 4, 5, 6]], -a[:, [1, 2, 4, 5, 6]], atol=1e-12)

@@ -11,7 +11,7 @@ import pytest
 
 from mr_dynamics import integrators, models
 from mr_dynamics.control import (AxisLimits, default_gain, InverseDynamicsController,
-                                 TwistReference, with_default_acceleration)
+                                 reachable_velocity, TwistReference, with_default_acceleration)
 
 RNG = np.random.default_rng(3)
 ROBOTS = [
@@ -32,13 +32,15 @@ def test_unsaturated_inputs_reproduce_the_desired_twist_rate(kind, params):
     model = models.create(kind, **params)
     controller = controller_for(model)
     low, high = model.input_limits()
+    # With inductance the voltages are the quasi-static ones: check them on the L = 0 motor.
+    quasi = models.create(kind, **{**params, 'motor': {}}) if 'motor' in params else model
     for _ in range(10):
         x = model.default_state()
         x[3], x[4] = RNG.normal(scale=0.2), RNG.normal(scale=1.0)
         rate = np.array([RNG.normal(), 0.0, RNG.normal(scale=3.0)])
         u = controller.inputs_for_rate(x, rate)
         assert np.all(low < u) and np.all(u < high)  # unsaturated
-        achieved = controller.inverse.twist_rate(controller.inverse_state(x), u)
+        achieved = quasi.twist_rate(x[:len(quasi.state_names)], u)
         np.testing.assert_allclose(achieved, rate, atol=1e-9)
 
 
@@ -130,8 +132,29 @@ def test_unset_acceleration_defaults_to_nav2_capped_by_the_actuators():
 
 def test_slip_robot_is_controlled_through_its_no_slip_equivalent():
     model = models.create('diff_drive_slip', torque={'effort_limit': 2.88})
-    speeds = closed_loop(model, [0.3, 0.0, 0.5], [AxisLimits(max_acceleration=1.0),
-                                                    AxisLimits(),
-                                                    AxisLimits(max_acceleration=2.0)])
+    limits = [AxisLimits(max_acceleration=1.0), AxisLimits(), AxisLimits(max_acceleration=2.0)]
+    speeds = closed_loop(model, [0.3, 0.0, 0.5], limits)
     assert speeds[-1, 0] == pytest.approx(0.3, abs=3e-3)
     assert speeds[-1, 2] == pytest.approx(0.5, abs=5e-3)
+
+
+def test_reachable_velocity_is_the_steady_speed_at_the_input_limits():
+    # Torque source: β ω = τ_max per wheel, v = r τ_max / β.
+    assert reachable_velocity(models.create('diff_drive'), 0) == pytest.approx(
+        0.05 * 2.88 / 5e-3, rel=1e-9)
+    # DC motor: η N K_t (V - K_e N ω) / R_a = (N² b_m + β) ω (reference §8.2 motor).
+    drive = 0.8 * 30 * 0.02 / 2.0
+    wheel = drive * 12.0 / (drive * 0.02 * 30 + 30 ** 2 * 1e-6 + 5e-3)
+    dc = models.create('diff_drive', actuator='dc_motor')
+    assert reachable_velocity(dc, 0) == pytest.approx(0.05 * wheel, rel=1e-9)
+    assert reachable_velocity(dc, 2) == pytest.approx(0.05 * wheel / 0.14, rel=1e-6)
+    assert reachable_velocity(dc, 1) == 0.0  # no sideways motion
+    assert reachable_velocity(models.create('first_order'), 0) == pytest.approx(1.0)
+    assert [reachable_velocity(models.create('unicycle'), axis) for axis in range(3)] == \
+        [1.0, 0.0, 4.0]
+    car = models.create('car_like', actuator='dc_motor')
+    assert reachable_velocity(models.create('car_like'), 0) == math.inf  # nothing opposes it
+    assert reachable_velocity(car, 2) == pytest.approx(
+        reachable_velocity(car, 0) * math.tan(0.4) / 0.26, rel=1e-6)
+    strafe = models.create('mecanum4', actuator='dc_motor')
+    assert 0.5 < reachable_velocity(strafe, 1) < 1.0  # the motors' no-load 1 m/s, less losses

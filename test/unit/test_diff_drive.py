@@ -17,7 +17,8 @@ RNG = np.random.default_rng(7)
 
 def newton_euler(**overrides):
     """diff_drive reduced to the Newton–Euler model: b = 0, I_0 = 0, no friction."""
-    params = dict(cog_offset=0.0, wheel_inertia=0.0, viscous_friction=0.0)
+    params = dict(cog_offset=0.0, wheel_inertia=0.0, viscous_friction=0.0,
+                  torque={'reflected_inertia': 0.0, 'effort_limit': math.inf})
     params.update(overrides)
     return models.create('diff_drive', **params)
 

@@ -92,10 +92,11 @@ def test_omni_input_pattern_rotated_by_120_degrees_rotates_the_motion():
     assert b[2] == pytest.approx(a[2], abs=1e-12)
 
 
-def watanabe_world(params, u):
+def watanabe_world(robot, u):
     """Tzafestas eq. 3.77 in world coordinates, state (X, Y, φ, Ẋ, Ẏ, φ̇), k = 1."""
+    params = robot.params
     m, iv, r, d = params.mass, params.inertia, params.wheel_radius, params.robot_radius
-    iw, c = params.wheel_inertia, params.viscous_friction
+    iw, c = robot.total_wheel_inertia, params.viscous_friction  # I_w: wheel + rotor
     theta = params.wheel_angles
     a1, a2 = 3 * c / (3 * iw + 2 * m * r * r), 3 * iw / (3 * iw + 2 * m * r * r)
     a3 = 3 * c * d * d / (3 * iw * d * d + iv * r * r)
@@ -116,7 +117,7 @@ def test_omni_body_form_agrees_with_the_world_form_3_77():
     robot = models.create('omni3')
     u = np.array([0.01, -0.006, 0.003])
     _, X = integrators.simulate(robot, robot.default_state(), u, DT, 5.0)
-    f = watanabe_world(robot.params, u)
+    f = watanabe_world(robot, u)
     w = np.zeros(6)
     for _ in range(5000):
         w = integrators.step(f, w, u, DT)
@@ -166,7 +167,7 @@ def test_inverse_kinematics_through_the_wheel_servo_translates_without_rotating(
     from mr_dynamics.simulation import Simulation
     robot = models.create(kind)
     sim = Simulation(robot, robot.wheel_joint_names, 1e-3, command_timeout=100.0,
-                     velocity_servo_gain=0.5)
+                     velocity_servo_gain=0.2)  # below the 2.88 N·m effort limit
     twist = [0.2, -0.3, 0.0]
     sim.hold_velocity(robot.inverse_kinematics(twist))
     for _ in range(4000):

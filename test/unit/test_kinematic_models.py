@@ -47,3 +47,24 @@ def test_first_order_power_balance():
     dx = robot.f(x, u)
     rate = robot.params.mass * x[3] * dx[3] + robot.params.inertia * x[4] * dx[4]
     assert rate == pytest.approx(np.subtract(*robot.power(x, u)), rel=1e-12)
+
+
+def test_first_order_energy_defaults_are_the_reference_robots_effective_values():
+    """m_v = m + 2 I_0/r², I_ω = I_G + m b² + 2 a² I_0/r² (reference §2, §8.6)."""
+    m, i_g, b, r, a, i_0 = 4.0, 0.0558, 0.0255, 0.05, 0.14, 3.75e-4 + 30 ** 2 * 1e-6
+    params = models.create('first_order').params
+    assert params.mass == pytest.approx(m + 2 * i_0 / r ** 2, abs=1e-9)  # 5.02 kg
+    assert params.inertia == pytest.approx(i_g + m * b * b + 2 * a * a * i_0 / r ** 2, abs=1e-4)
+    drive = models.create('diff_drive')
+    assert (params.mass, params.inertia) == pytest.approx(
+        (drive.effective_mass, drive.effective_inertia), abs=1e-4)
+
+
+@pytest.mark.parametrize('kind', ['first_order', 'unicycle'])
+def test_commands_beyond_the_default_limits_are_saturated(kind):
+    robot = models.create(kind)
+    x = integrators.simulate(robot, robot.default_state(), [1e12, -1e12], 1e-3, 1.0)[1][-1]
+    low, high = robot.input_limits()
+    np.testing.assert_allclose(high, [1.0, 4.0])
+    np.testing.assert_allclose(robot.body_twist(x, np.array([1e12, -1e12])), [1.0, 0.0, -4.0],
+                               rtol=1e-6)

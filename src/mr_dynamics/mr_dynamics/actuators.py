@@ -3,16 +3,22 @@
 """Wheel actuators shared by every wheeled model: ideal torque source or geared DC motor.
 
 An actuator turns the model inputs ``u`` (one per wheel) and the wheel rates ``w`` [rad/s] into
-wheel torques [N·m] at the axle, after the gearbox, and may carry states of its own.
+wheel torques [N·m] at the axle, after the gearbox, and may carry states of its own. It owns
+the drivetrain's inertia reflected onto the wheel (the model's ``wheel_inertia`` is the bare
+wheel): ``torque.reflected_inertia``, or N²·J_m for the DC motor. The defaults agree (both
+9e-4 kg·m², the reference §8.2 motor), so switching actuators keeps the robot's inertia.
 
 DC motor (course module; reference §8.2), per wheel, with ω_m = N ω_w::
 
     L di/dt = V - R i - K_e N ω_w            (L = 0: i = (V - K_e N ω_w) / R, quasi-static)
-    τ_wheel = η N K_t i - N² b_m ω_w          (rotor inertia N² J_m is added to the wheel's)
+    τ_wheel = k N K_t i - N² b_m ω_w,   k = η when the motor drives the wheel (i ω_w >= 0),
+                                        k = 1/η when the wheel back-drives the motor
 
-The supply saturates V at ±voltage_limit. Gear efficiency η is a torque factor (so it
-also scales torque when the wheel back-drives the motor). L/R of a small motor is ~0.5 ms: with
-L > 0, RK4 needs dt < 2.78 L/R, so the default is the quasi-static L = 0.
+The gear loses the fraction 1 - η of the power passing through it in either direction, so the
+actuator is passive: its loss R i² + (K_e - k K_t) N i ω + N² b_m ω² is never negative, which
+needs η K_t <= K_e <= K_t / η (K_e = K_t in SI units). The supply saturates V at
+±voltage_limit. L/R of a small motor is ~0.5 ms: with L > 0, RK4 needs dt < 2.78 L/R, so the
+default is the quasi-static L = 0.
 """
 
 from __future__ import annotations
@@ -23,14 +29,25 @@ from typing import Sequence
 
 from .params import param, ParamsBase
 
+#: The reference §8.2 gearmotor's rotor inertia reflected onto the wheel, N² J_m [kg·m²].
+DEFAULT_REFLECTED_INERTIA = 30.0 ** 2 * 1e-6
+
+#: The reference §8.2 gearmotor's stall torque at the wheel, η N K_t V / R_a [N·m].
+DEFAULT_STALL_TORQUE = 0.8 * 30.0 * 0.02 * 12.0 / 2.0
+
 
 @dataclasses.dataclass(frozen=True)
 class TorqueActuatorParams(ParamsBase):
     """Ideal torque source at each wheel."""
 
     SECTION = 'torque'
-    effort_limit: float = param(math.inf, 'N·m', 'saturation of each wheel torque (inf: none)',
+    effort_limit: float = param(DEFAULT_STALL_TORQUE, 'N·m', 'saturation of each wheel torque; '
+                                'default: the stall torque of the default DC motor at 12 V',
                                 gt=0.0, allow_inf=True)
+    reflected_inertia: float = param(DEFAULT_REFLECTED_INERTIA, 'kg·m²', 'drivetrain (rotor) '
+                                     'inertia reflected onto each wheel, added to '
+                                     'wheel_inertia; default: N²·J_m of the default DC motor',
+                                     ge=0.0)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -42,12 +59,23 @@ class DCMotorParams(ParamsBase):
     armature_inductance: float = param(0.0, 'H', 'armature inductance L_a (0: quasi-static '
                                        'current, no current states)', ge=0.0)
     torque_constant: float = param(0.02, 'N·m/A', 'torque constant K_t', gt=0.0)
-    back_emf_constant: float = param(0.02, 'V·s/rad', 'back-EMF constant K_e', gt=0.0)
-    rotor_inertia: float = param(1e-6, 'kg·m²', 'rotor inertia J_m about its axis', ge=0.0)
+    back_emf_constant: float = param(0.02, 'V·s/rad', 'back-EMF constant K_e (between η K_t '
+                                     'and K_t / η)', gt=0.0)
+    rotor_inertia: float = param(1e-6, 'kg·m²', 'rotor inertia J_m about its axis '
+                                 '(N²·J_m is added to wheel_inertia)', ge=0.0)
     viscous_damping: float = param(1e-6, 'N·m·s/rad', 'rotor viscous damping b_m', ge=0.0)
     gear_ratio: float = param(30.0, '1', 'gear ratio N = ω_motor / ω_wheel', gt=0.0)
-    gear_efficiency: float = param(0.8, '1', 'gear efficiency η (torque factor)', gt=0.0, le=1.0)
+    gear_efficiency: float = param(0.8, '1', 'gear efficiency η: torque × η driving, ÷ η '
+                                   'back-driven', gt=0.0, le=1.0)
     voltage_limit: float = param(12.0, 'V', 'supply voltage: |V| is saturated here', gt=0.0)
+
+    def validate(self) -> None:
+        low = self.gear_efficiency * self.torque_constant
+        high = self.torque_constant / self.gear_efficiency
+        if not low * (1.0 - 1e-12) <= self.back_emf_constant <= high * (1.0 + 1e-12):
+            raise ValueError(f'motor.back_emf_constant = {self.back_emf_constant!r}: must be '
+                             f'between η K_t = {low:g} and K_t / η = {high:g} [V·s/rad] '
+                             '(K_e = K_t in SI units; otherwise the motor creates energy)')
 
     def stall_torque(self, voltage: float | None = None) -> float:
         """Wheel torque at zero speed [N·m]: η N K_t V / R_a."""
@@ -75,7 +103,7 @@ class TorqueActuator:
         self.labels = tuple(labels)
         self.input_names = tuple(f'tau_{label}' for label in self.labels)
         self.state_names: tuple[str, ...] = ()
-        self.reflected_inertia = 0.0
+        self.reflected_inertia = params.reflected_inertia
         self.input_limit = params.effort_limit
 
     def torques(self, u: Sequence[float], w: Sequence[float],
@@ -85,6 +113,18 @@ class TorqueActuator:
         if lim == math.inf:
             return list(u), []
         return [min(max(ui, -lim), lim) for ui in u], []
+
+    def inputs_for_torques(self, tau: Sequence[float], w: Sequence[float]) -> list[float]:
+        """Inputs that apply the wheel torques ``tau`` (unsaturated): the torques."""
+        return list(tau)
+
+    def steady_state(self, u: Sequence[float], w: Sequence[float]) -> list[float]:
+        """Actuator states at steady state for inputs ``u`` at wheel rates ``w`` (none)."""
+        return []
+
+    def velocity_feedforward(self) -> float:
+        """Input per wheel rad/s that holds an unloaded wheel's speed: 0 for a torque."""
+        return 0.0
 
     def power(self, u: Sequence[float], w: Sequence[float],
               s: Sequence[float]) -> tuple[float, float]:
@@ -117,43 +157,74 @@ class DCMotorActuator:
         p = params
         self.reflected_inertia = p.gear_ratio ** 2 * p.rotor_inertia
         self.input_limit = p.voltage_limit
-        self._emf = p.back_emf_constant * p.gear_ratio        # V per wheel rad/s
-        self._drive = p.gear_efficiency * p.gear_ratio * p.torque_constant  # N·m per A
+        self.emf_per_wheel_speed = p.back_emf_constant * p.gear_ratio  # V per wheel rad/s
+        self._torque_per_amp = p.gear_ratio * p.torque_constant  # N·m per A, before the gear
         self._damping = p.gear_ratio ** 2 * p.viscous_damping  # N·m·s/rad at the wheel
 
     def _voltages(self, u: Sequence[float]) -> list[float]:
         lim = self.input_limit
         return [min(max(ui, -lim), lim) for ui in u]
 
+    def _gear_factor(self, current: float, w: float) -> float:
+        """η while the motor drives the wheel, 1/η while the wheel back-drives the motor."""
+        eta = self.params.gear_efficiency
+        return eta if current * w >= 0.0 else 1.0 / eta
+
     def currents(self, u: Sequence[float], w: Sequence[float], s: Sequence[float]) -> list[float]:
         """Armature currents [A]: the states, or quasi-static (V - K_e N ω) / R."""
         if self.dynamic_current:
             return list(s)
         r = self.params.armature_resistance
-        return [(v - self._emf * wi) / r for v, wi in zip(self._voltages(u), w)]
+        emf = self.emf_per_wheel_speed
+        return [(v - emf * wi) / r for v, wi in zip(self._voltages(u), w)]
 
     def torques(self, u: Sequence[float], w: Sequence[float],
                 s: Sequence[float]) -> tuple[list[float], list[float]]:
         """Wheel torques [N·m] and current derivatives [A/s]."""
         i = self.currents(u, w, s)
-        tau = [self._drive * ik - self._damping * wi for ik, wi in zip(i, w)]
+        kt, damping = self._torque_per_amp, self._damping
+        tau = [self._gear_factor(ik, wi) * kt * ik - damping * wi for ik, wi in zip(i, w)]
         if not self.dynamic_current:
             return tau, []
         p = self.params
-        di = [(v - p.armature_resistance * ik - self._emf * wi) / p.armature_inductance
+        emf = self.emf_per_wheel_speed
+        di = [(v - p.armature_resistance * ik - emf * wi) / p.armature_inductance
               for v, ik, wi in zip(self._voltages(u), i, w)]
         return tau, di
 
+    def inputs_for_torques(self, tau: Sequence[float], w: Sequence[float]) -> list[float]:
+        """Voltages [V] that apply the wheel torques ``tau`` at rates ``w`` through the
+        quasi-static current (the exact inverse of :meth:`torques` for L = 0; unsaturated)."""
+        r, emf = self.params.armature_resistance, self.emf_per_wheel_speed
+        volts = []
+        for t, wi in zip(tau, w):
+            gear_out = t + self._damping * wi
+            current = gear_out / (self._gear_factor(gear_out, wi) * self._torque_per_amp)
+            volts.append(r * current + emf * wi)
+        return volts
+
+    def steady_state(self, u: Sequence[float], w: Sequence[float]) -> list[float]:
+        """Current states [A] at steady state for voltages ``u`` at wheel rates ``w``."""
+        if not self.dynamic_current:
+            return []
+        r, emf = self.params.armature_resistance, self.emf_per_wheel_speed
+        return [(v - emf * wi) / r for v, wi in zip(self._voltages(u), w)]
+
+    def velocity_feedforward(self) -> float:
+        """Voltage per wheel rad/s that holds an unloaded wheel's speed: K_e N [V·s/rad]."""
+        return self.emf_per_wheel_speed
+
     def power(self, u: Sequence[float], w: Sequence[float],
               s: Sequence[float]) -> tuple[float, float]:
-        """(electrical power supplied, power lost in windings, gear and rotor damping) [W]."""
+        """(electrical power supplied, power lost in windings, gear and rotor damping) [W].
+
+        Loss = V i - τ ω - d(½ L i²)/dt = R i² + K_e N ω i - τ ω, never negative.
+        """
         i = self.currents(u, w, s)
-        volts = self._voltages(u)
-        supplied = sum(v * ik for v, ik in zip(volts, i))
-        # Conversion loss: back-EMF power K_e N ω i minus the mechanical η N K_t i ω.
-        conversion = self._emf - self._drive
-        lost = sum(self.params.armature_resistance * ik * ik + conversion * ik * wi
-                   + self._damping * wi * wi for ik, wi in zip(i, w))
+        tau, _ = self.torques(u, w, s)
+        supplied = sum(v * ik for v, ik in zip(self._voltages(u), i))
+        r, emf = self.params.armature_resistance, self.emf_per_wheel_speed
+        lost = sum(r * ik * ik + (emf * ik - t) * wi for ik, t, wi in zip(i, tau, w))
         return supplied, lost
 
     def stored_energy(self, s: Sequence[float]) -> float:
@@ -164,8 +235,11 @@ class DCMotorActuator:
 ACTUATORS = ('torque', 'dc_motor')
 
 
+Actuator = TorqueActuator | DCMotorActuator
+
+
 def make_actuator(kind: str, torque_params: TorqueActuatorParams, motor: DCMotorParams,
-                  labels: Sequence[str]) -> TorqueActuator | DCMotorActuator:
+                  labels: Sequence[str]) -> Actuator:
     """The actuator called ``kind`` for wheels ``labels``."""
     if kind == 'torque':
         return TorqueActuator(torque_params, labels)

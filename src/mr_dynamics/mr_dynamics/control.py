@@ -3,26 +3,29 @@
 """Model-based velocity control: body-twist references to wheel inputs (no ROS).
 
 The controller inverts the body-frame model (course module; reference §8.9). Every wheeled
-model's twist rate is affine in its inputs, d(twist)/dt = A(x) u + c(x) (torques; or voltages
-through quasi-static DC motors), so A and c are read off ``Model.twist_rate`` at u = 0 and at
-unit inputs, and the input for a desired twist rate a_d is the minimum-norm solution of
-A u = a_d - c. That one step is computed-torque feed-forward, Coriolis/COG terms and friction
-compensation at once. With desired rates a_d = dν_ref/dt + K (ν_ref - ν) + K_i ∫(ν_ref - ν), the
-velocity error obeys a first-order (PI: second-order) law set by the gains, whatever the mass.
-Inputs beyond the actuator limits are scaled down together (keeping the curvature); the
+model's twist rate is affine in its wheel torques (its *efforts*, see
+``Model.twist_rate_for_effort``), d(twist)/dt = A(x) e + c(x), so A and c are read off the
+model at zero and unit efforts, and the effort for a desired twist rate a_d is the minimum-norm
+solution of A e = a_d - c; the model's actuator inverse (``Model.inputs_for_effort``) turns it
+into inputs (torques, or DC-motor voltages, exactly, whichever way power flows through the
+gear). That one step is computed-torque feed-forward, Coriolis/COG terms and friction
+compensation at once. With desired rates a_d = dν_ref/dt + K (ν_ref - ν) + K_i ∫(ν_ref - ν),
+the velocity error obeys a first-order (PI: second-order) law set by the gains, whatever the
+mass. Inputs beyond the actuator limits are scaled down together (keeping the curvature); the
 integrator runs only while the reference is settled and the inputs are not saturated
-(anti-windup).
+(anti-windup). Models with slip are inverted through ``Model.no_slip_equivalent()``; a
+steering input (``Model.steering_input``) is set from the bicycle geometry instead.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Sequence
+from typing import Any, Callable, cast, Protocol, Sequence
 
 import numpy as np
+import numpy.typing as npt
 
-from . import models
 from .models.base import FloatArray, Model
 
 AXES = ('linear.x', 'linear.y', 'angular.z')
@@ -83,40 +86,33 @@ class TwistReference:
                 self.value[i] += self.rate[i] * dt
 
 
-def quasi_static(model: Model) -> Model:
-    """``model`` with DC-motor inductance set to zero (voltage then acts on torque directly)."""
-    motor = getattr(model.params, 'motor', None)
-    if getattr(model.params, 'actuator', '') != 'dc_motor' or motor.armature_inductance == 0.0:
-        return model
-    params = model.params.to_dict()
-    params['motor']['armature_inductance'] = 0.0
-    return models.create(model.kind, **params)
+class Steerable(Protocol):
+    """A model with a steering input (``steering_input`` is not None)."""
+
+    def steering_command_for(self, speed: float, yaw_rate: float) -> tuple[float, bool]:
+        """Steering command for a yaw rate at a speed, and whether it is reachable."""
 
 
-def control_model(model: Model) -> tuple[Model, list[int]]:
-    """The model the controller inverts, and which states of ``model`` are its states.
-
-    Models whose inputs act on the body only through slip (``diff_drive_slip``) name a no-slip
-    equivalent with ``no_slip_equivalent()``; DC motors are taken quasi-static.
-    """
-    equivalent = getattr(model, 'no_slip_equivalent', None)
-    if equivalent is not None:
-        inverse, indices = equivalent()
-    else:
-        inverse, indices = model, list(range(len(model.state_names)))
-    inverse = quasi_static(inverse)
+def control_model(model: Model[Any]) -> tuple[Model[Any], list[int]]:
+    """The model the controller inverts, and which states of ``model`` are its states: the
+    model's no-slip equivalent where it declares one, else the model itself."""
+    equivalent = model.no_slip_equivalent()
+    if equivalent is None:
+        return model, list(range(len(model.state_names)))
+    inverse, indices = equivalent
     return inverse, indices[:len(inverse.state_names)]
 
 
 class InverseDynamicsController:
     """Wheel inputs that make the robot track a body-twist reference (see module docstring)."""
 
-    def __init__(self, model: Model, gains: Sequence[float], integral_gains: Sequence[float]):
+    def __init__(self, model: Model[Any], gains: Sequence[float],
+                 integral_gains: Sequence[float]) -> None:
         self.model = model
         self.inverse, self._indices = control_model(model)
         self.gains = np.array(gains, dtype=float)
         self.integral_gains = np.array(integral_gains, dtype=float)
-        self.kinematic = 'v' in model.input_names  # unicycle: the inputs are the twist
+        self.kinematic = model.kinematic  # the inputs are the twist
         self.low, self.high = model.input_limits()
         self.integral = np.zeros(3)
         self.saturated = False
@@ -124,34 +120,36 @@ class InverseDynamicsController:
         self._pinv: FloatArray | None = None
         # Car-like robots steer: the yaw rate goes to the steering command through the bicycle
         # geometry, the affine inverse only drives the speed with the remaining inputs.
-        self.steering = getattr(model, 'steering_input', None)
+        self.steering = model.steering_input
         n = len(model.input_names)
-        self._drive = [i for i in range(n) if i != self.steering]
+        #: Indices of the inputs the affine inverse solves for (all but the steering).
+        self.drive_inputs = [i for i in range(n) if i != self.steering]
         self.controllable = self._controllable_axes()
-        self._rows = self.controllable.copy()
+        #: Twist axes the affine inverse acts on (the yaw rate of a steered robot is steered).
+        self.rate_rows = self.controllable.copy()
         if self.steering is not None:
-            self._rows[2] = False
+            self.rate_rows[2] = False
 
-    def _controllable_axes(self) -> FloatArray:
+    def _controllable_axes(self) -> npt.NDArray[np.bool_]:
         if self.kinematic or self.steering is not None:
             return np.array([True, False, True])
         a, _ = self.affine(self.inverse.default_state())
-        return np.any(np.abs(a) > 1e-12, axis=1)
+        return np.asarray(np.any(np.abs(a) > 1e-12, axis=1))
 
     def inverse_state(self, x: FloatArray) -> FloatArray:
         """The state of the inverted model that corresponds to the robot state ``x``."""
         return np.asarray(x, dtype=float)[self._indices]
 
     def affine(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """(A, c) with twist_rate(x, u) = A u + c at state ``x`` of the inverse model."""
+        """(A, c) with twist_rate_for_effort(x, e) = A e + c at state ``x`` of the inverse."""
         n = len(self.inverse.input_names)
         zero = np.zeros(n)
-        c = np.array(self.inverse.twist_rate(x, zero))
+        c = np.array(self.inverse.twist_rate_for_effort(x, zero))
         columns = []
         for i in range(n):
             probe = zero.copy()
-            probe[i] = min(1.0, 0.5 * self.high[i])  # inside the limits, where u acts linearly
-            columns.append((np.array(self.inverse.twist_rate(x, probe)) - c) / probe[i])
+            probe[i] = 1.0
+            columns.append(np.array(self.inverse.twist_rate_for_effort(x, probe)) - c)
         return np.column_stack(columns), c
 
     def reset(self) -> None:
@@ -161,28 +159,29 @@ class InverseDynamicsController:
     def update_matrix(self, x: FloatArray) -> None:
         """Re-linearise at the robot state ``x``: cache the pseudo-inverse of A.
 
-        A is the input-to-twist-rate map.
-
-        A depends on the state only through the geometry (not at all for the diff drive), so
-        callers refresh it when a new measured state arrives, not at every tick.
+        A is the effort-to-twist-rate map. It depends on the state only through the geometry
+        (not at all for the diff drive), so callers refresh it when a new measured state
+        arrives, not at every tick.
         """
         a, _ = self.affine(self.inverse_state(x))
-        self._pinv = np.linalg.pinv(a[self._rows][:, self._drive])
+        self._pinv = np.linalg.pinv(a[self.rate_rows][:, self.drive_inputs])
 
     def inputs_for_rate(self, x: FloatArray, rate: Sequence[float],
                         fresh_matrix: bool = True) -> FloatArray:
-        """Minimum-norm inputs giving twist rate ``rate`` on the controllable axes.
+        """Minimum-norm efforts giving twist rate ``rate`` on the controllable axes, as inputs.
 
         ``fresh_matrix=False`` reuses the A of the last :meth:`update_matrix` and evaluates
         only the drift c(x) (one model evaluation instead of n + 1).
         """
         if fresh_matrix or self._pinv is None:
             self.update_matrix(x)
+        assert self._pinv is not None
         xi = self.inverse_state(x)
-        c = np.array(self.inverse.twist_rate(xi, np.zeros(len(self.inverse.input_names))))
-        u = np.zeros(len(self.inverse.input_names))
-        u[self._drive] = self._pinv @ (np.asarray(rate, dtype=float) - c)[self._rows]
-        return u
+        effort = np.zeros(len(self.inverse.input_names))
+        c = np.array(self.inverse.twist_rate_for_effort(xi, effort))
+        effort[self.drive_inputs] = self._pinv @ (np.asarray(rate, dtype=float) - c)[
+            self.rate_rows]
+        return self.model.inputs_for_effort(x, effort)
 
     def compute(self, x: FloatArray, reference: FloatArray, reference_rate: FloatArray,
                 dt: float, fresh_matrix: bool = True) -> FloatArray:
@@ -194,18 +193,19 @@ class InverseDynamicsController:
         rate = reference_rate + self.gains * error + self.integral_gains * self.integral
         u = self.inputs_for_rate(x, rate, fresh_matrix)
         if self.steering is not None:
-            u[self.steering], reachable = self.model.steering_command_for(
+            u[self.steering], reachable = cast(Steerable, self.model).steering_command_for(
                 float(reference[0]), float(reference[2]))
             self.unreachable = not reachable
             error[2] = 0.0  # the yaw rate is steered open loop
-        scale = _common_scale(u[self._drive], self.low[self._drive], self.high[self._drive])
+        drive = self.drive_inputs
+        scale = _common_scale(u[drive], self.low[drive], self.high[drive])
         self.saturated = scale < 1.0
         # Conditional integration: the integral corrects steady-state errors only; during a
         # reference ramp the feed-forward acts, and while saturated it would wind up.
         settled = not np.any(reference_rate)
         if settled and not self.saturated:
             self.integral += error * dt
-        u[self._drive] *= scale
+        u[drive] *= scale
         return u
 
 
@@ -219,16 +219,76 @@ def _common_scale(u: FloatArray, low: FloatArray, high: FloatArray) -> float:
     return scale
 
 
-def actuator_authority(model: Model, axis: int) -> float:
+def _extreme_inputs(controller: InverseDynamicsController, axis: int) -> FloatArray | None:
+    """Inputs at their limits pushing the twist along ``axis`` (None: the inputs cannot)."""
+    a, _ = controller.affine(controller.inverse.default_state())
+    direction = np.zeros(len(controller.high))
+    drive = controller.drive_inputs
+    direction[drive] = np.sign(np.where(np.abs(a[axis, drive]) > 1e-12, a[axis, drive], 0.0))
+    if not controller.rate_rows[axis] or not direction.any():
+        return None
+    return np.where(direction > 0, controller.high, np.where(direction < 0, controller.low, 0.0))
+
+
+def actuator_authority(model: Model[Any], axis: int) -> float:
     """Largest twist rate on ``axis`` the actuators give from rest [m/s², rad/s²] (0: none)."""
     controller = InverseDynamicsController(model, [0, 0, 0], [0, 0, 0])
-    if controller.kinematic or not controller._rows[axis]:
+    if controller.kinematic:
         return 0.0
-    a, _ = controller.affine(controller.inverse.default_state())
-    _, high = model.input_limits()
-    drive = controller._drive
-    return float(np.sum(np.abs(a[axis, drive]) * np.where(np.isfinite(high[drive]),
-                                                           high[drive], 1e9)))
+    u = _extreme_inputs(controller, axis)
+    if u is None:
+        return 0.0
+    inverse, zero = controller.inverse, 0.0 * u
+    pushed = inverse.twist_rate(inverse.moving_state((0.0, 0.0, 0.0), u), u)[axis]
+    drift = inverse.twist_rate(inverse.moving_state((0.0, 0.0, 0.0), zero), zero)[axis]
+    return abs(pushed - drift)
+
+
+def reachable_velocity(model: Model[Any], axis: int) -> float:
+    """Steady body speed on twist ``axis`` (0: vx [m/s], 1: vy [m/s], 2: wz [rad/s]) that the
+    input limits sustain against the model's losses, moving on that axis alone: inf if nothing
+    limits it, 0 for an axis the robot cannot move on. A steered robot's yaw rate is the
+    steering limit's at its reachable speed."""
+    if model.kinematic:
+        _, high = model.input_limits()
+        return abs(model.body_twist(model.default_state(), high)[axis])
+    if model.steering_input is not None and axis == 2:
+        return _reachable_yaw_rate(cast(Steerable, model), reachable_velocity(model, 0))
+    controller = InverseDynamicsController(model, [0, 0, 0], [0, 0, 0])
+    u = _extreme_inputs(controller, axis)
+    if u is None:
+        return 0.0
+    inverse = controller.inverse
+
+    def accelerates(speed: float) -> bool:
+        """Whether the inputs still speed the robot up along ``axis`` at ``speed``."""
+        twist = [0.0, 0.0, 0.0]
+        twist[axis] = speed
+        return inverse.twist_rate(inverse.moving_state(twist, u), u)[axis] > 0.0
+    return _largest_true(accelerates)
+
+
+def _reachable_yaw_rate(model: Steerable, speed: float) -> float:
+    if speed == 0.0 or math.isinf(speed):
+        return speed
+    return _largest_true(lambda yaw_rate: model.steering_command_for(speed, yaw_rate)[1])
+
+
+def _largest_true(holds: Callable[[float], bool], limit: float = 1e9) -> float:
+    """Largest s >= 0 with ``holds(s)`` for a condition true from 0 up to a bound: 0 if it fails
+    at 0, inf if it holds up to ``limit``; bisection to 1e-12 relative."""
+    if not holds(0.0):
+        return 0.0
+    high = 1.0
+    while holds(high):
+        high *= 2.0
+        if high > limit:
+            return math.inf
+    low = 0.0
+    while high - low > 1e-12 * high:
+        middle = 0.5 * (low + high)
+        low, high = (middle, high) if holds(middle) else (low, middle)
+    return low
 
 
 MAX_GAIN = 50.0
@@ -236,7 +296,7 @@ MAX_GAIN = 50.0
 1 kHz loop with ~1 ms of transport delay allows (gain × delay = 0.05)."""
 
 
-def default_gain(model: Model, axis: int, speed_scale: float = 0.5) -> float:
+def default_gain(model: Model[Any], axis: int, speed_scale: float = 0.5) -> float:
     """Feedback gain [1/s]: MAX_GAIN, or less when the actuators cannot give it × speed_scale."""
     authority = actuator_authority(model, axis)
     return float(np.clip(authority / speed_scale, 2.0, MAX_GAIN)) if authority else 0.0
@@ -247,7 +307,7 @@ DEFAULT_ACCELERATION = (2.5, 2.5, 3.2)
 Nav2's velocity_smoother, which ROS users tune against."""
 
 
-def with_default_acceleration(limits: AxisLimits, model: Model, axis: int,
+def with_default_acceleration(limits: AxisLimits, model: Model[Any], axis: int,
                               share: float = 0.5) -> AxisLimits:
     """``limits`` whose unset (NaN) acceleration is Nav2's default, capped at ``share`` of the
     actuators' authority (a weak robot gets what it can do, with headroom for feedback).

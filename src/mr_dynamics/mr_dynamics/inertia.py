@@ -27,13 +27,16 @@ def reflected_inertia(rotor_inertia: float, gear_ratio: float) -> float:
 
 @dataclasses.dataclass(frozen=True)
 class LumpedDiffDrive:
-    """Lumped parameters of a two-wheel differential drive (the ``diff_drive`` model's inputs)."""
+    """Lumped parameters of a two-wheel differential drive (the ``diff_drive`` model's inputs:
+    its ``wheel_inertia`` is the bare ``wheel_spin_inertia``, the actuator adds the rotor)."""
 
     mass: float            # whole robot [kg]
     inertia: float         # yaw inertia about the centre of mass G [kg·m²]
     cog_offset: float      # G ahead of the axle midpoint Q [m]
-    wheel_inertia: float   # per wheel: spin + reflected rotor [kg·m²]
+    wheel_inertia: float   # per wheel: spin + reflected rotor, I_0 [kg·m²]
     inertia_about_axle: float  # I_Q = inertia + mass * cog_offset² [kg·m²]
+    wheel_spin_inertia: float = 0.0  # the bare wheel: the model's wheel_inertia [kg·m²]
+    rotor_reflected_inertia: float = 0.0  # N² J_m: torque.reflected_inertia [kg·m²]
 
 
 def lump_diff_drive(chassis_mass: float, chassis_inertia: float, chassis_cog_offset: float,
@@ -54,4 +57,5 @@ def lump_diff_drive(chassis_mass: float, chassis_inertia: float, chassis_cog_off
     return LumpedDiffDrive(
         mass=mass, inertia=inertia_q - mass * cog_offset ** 2, cog_offset=cog_offset,
         wheel_inertia=wheel_spin_inertia + reflected_inertia(rotor_inertia, gear_ratio),
-        inertia_about_axle=inertia_q)
+        inertia_about_axle=inertia_q, wheel_spin_inertia=wheel_spin_inertia,
+        rotor_reflected_inertia=reflected_inertia(rotor_inertia, gear_ratio))

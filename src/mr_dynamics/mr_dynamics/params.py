@@ -16,6 +16,7 @@ import math
 from typing import Any, ClassVar, Mapping, TypeVar
 
 import numpy as np
+import numpy.typing as npt
 
 P = TypeVar('P', bound='ParamsBase')
 
@@ -41,10 +42,15 @@ def choice(default: str, choices: tuple[str, ...], description: str) -> Any:
     return dataclasses.field(default=default, metadata=meta)
 
 
-def nested(cls: type, description: str) -> Any:
-    """Declare a field holding another parameter dataclass (a dict is converted on init)."""
-    meta = {'kind': 'nested', 'cls': cls, 'description': description, 'unit': ''}
-    return dataclasses.field(default_factory=cls, metadata=meta)
+def nested(cls: type[ParamsBase], description: str, **defaults: Any) -> Any:
+    """Declare a field holding another parameter dataclass (a dict is converted on init).
+
+    ``defaults`` override the nested class's own defaults for this owner (a kind's drivetrain),
+    also when a partial dict is given.
+    """
+    meta = {'kind': 'nested', 'cls': cls, 'description': description, 'unit': '',
+            'defaults': dict(defaults)}
+    return dataclasses.field(default_factory=lambda: cls(**defaults), metadata=meta)
 
 
 def _range_text(meta: Mapping[str, Any]) -> str:
@@ -91,7 +97,7 @@ class ParamsBase:
             elif meta.get('kind') == 'vector':
                 object.__setattr__(self, fld.name, _check_vector(owner, fld.name, value, meta))
             elif meta.get('kind') == 'nested':
-                object.__setattr__(self, fld.name, _as_nested(owner, fld.name, value, meta['cls']))
+                object.__setattr__(self, fld.name, _as_nested(owner, fld.name, value, meta))
         self.validate()
 
     def validate(self) -> None:
@@ -117,11 +123,12 @@ class ParamsBase:
         """Names of the numeric (identifiable) top-level fields, in declaration order."""
         return tuple(f.name for f in dataclasses.fields(cls) if f.metadata.get('kind') == 'number')
 
-    def to_vector(self, names: tuple[str, ...] | None = None) -> np.ndarray:
+    def to_vector(self, names: tuple[str, ...] | None = None) -> npt.NDArray[np.float64]:
         """Values of the numeric fields ``names`` (default: all) as a float array."""
         return np.array([getattr(self, n) for n in names or self.numeric_names()], dtype=float)
 
-    def from_vector(self: P, vector: np.ndarray, names: tuple[str, ...] | None = None) -> P:
+    def from_vector(self: P, vector: npt.NDArray[np.float64],
+                    names: tuple[str, ...] | None = None) -> P:
         """Copy with the numeric fields ``names`` (default: all) replaced, validated."""
         names = names or self.numeric_names()
         if len(vector) != len(names):
@@ -144,12 +151,13 @@ def _check_vector(owner: str, name: str, value: Any, meta: Mapping[str, Any]
     return values
 
 
-def _as_nested(owner: str, name: str, value: Any, cls: type) -> Any:
+def _as_nested(owner: str, name: str, value: Any, meta: Mapping[str, Any]) -> Any:
+    cls = meta['cls']
     if isinstance(value, cls):
         return value
     if isinstance(value, Mapping):
         try:
-            return cls.from_dict(value)
+            return cls.from_dict({**meta['defaults'], **value})
         except ValueError as err:
             raise ValueError(f'{owner}.{err}') from None
     raise ValueError(f'{owner}.{name} = {value!r}: must be a mapping of {cls.SECTION} parameters')
@@ -158,11 +166,12 @@ def _as_nested(owner: str, name: str, value: Any, cls: type) -> Any:
 def ordered_fields(cls: type[ParamsBase]) -> list[dataclasses.Field[Any]]:
     """The fields for listings: the class's own numbers, then inherited numbers, then choices
     and nested sections (dataclasses put inherited fields first)."""
-    own = set(vars(cls).get('__annotations__', {}))
+    own = list(vars(cls).get('__annotations__', {}))
 
-    def rank(f: dataclasses.Field[Any]) -> int:
-        return 0 if f.metadata.get('kind') == 'number' and f.name in own else \
-            1 if f.metadata.get('kind') in ('number', 'vector') else 2
+    def rank(f: dataclasses.Field[Any]) -> tuple[int, int]:
+        if f.metadata.get('kind') == 'number' and f.name in own:
+            return 0, own.index(f.name)  # as the class declares them (also redeclared fields)
+        return (1 if f.metadata.get('kind') in ('number', 'vector') else 2), 0
     return sorted(dataclasses.fields(cls), key=rank)
 
 
@@ -172,11 +181,11 @@ def describe(cls: type[ParamsBase]) -> list[dict[str, Any]]:
     for fld in ordered_fields(cls):
         meta = fld.metadata
         default = (fld.default if fld.default is not dataclasses.MISSING
-                   else fld.default_factory())  # type: ignore[misc]
+                   else fld.default_factory())
         rng = (_range_text(meta) if meta.get('kind') == 'number' else
                f'{meta["length"]} numbers' if meta.get('kind') == 'vector'
                else ' | '.join(meta.get('choices', ())))
         rows.append({'name': fld.name, 'default': default, 'unit': meta.get('unit', ''),
                      'description': meta.get('description', ''), 'range': rng,
-                     'kind': meta.get('kind')})
+                     'kind': meta.get('kind'), 'allow_inf': bool(meta.get('allow_inf'))})
     return rows

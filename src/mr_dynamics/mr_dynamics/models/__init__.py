@@ -10,9 +10,11 @@
 
 from __future__ import annotations
 
+import importlib
+import pkgutil
 from typing import Any
 
-from .base import FloatArray, Model, WheeledModel, wrap_angle, yaw_quaternion
+from .base import FloatArray, Model, register, REGISTRY, WheeledModel, wrap_angle, yaw_quaternion
 from .car_like import CarLike, CarLikeParams
 from .diff_drive import DiffDrive, DiffDriveParams
 from .diff_drive_slip import DiffDriveSlip, DiffDriveSlipParams
@@ -22,15 +24,16 @@ from .omni3 import Omni3, Omni3Params
 from .unicycle import Unicycle, UnicycleParams
 from ..friction import terrain as terrain_preset
 
-REGISTRY: dict[str, type[Model]] = {cls.kind: cls for cls in (
-    DiffDrive, DiffDriveSlip, CarLike, Omni3, Mecanum4, Unicycle, FirstOrder)}
-"""Model class by kind name."""
+# Every module of this package is imported, so a kind registers itself (``@register``) by
+# existing: a new kind is one module, one robot file and its tests.
+for _module in pkgutil.iter_modules(__path__):
+    importlib.import_module(f'{__name__}.{_module.name}')
 
 KINDS: tuple[str, ...] = tuple(REGISTRY)
-"""The kinds ``create`` accepts."""
+"""The kinds ``create`` accepts, in registration order."""
 
 
-def model_class(kind: str) -> type[Model]:
+def model_class(kind: str) -> type[Model[Any]]:
     """The class of ``kind``; ValueError listing the valid kinds if unknown."""
     try:
         return REGISTRY[kind]
@@ -38,7 +41,7 @@ def model_class(kind: str) -> type[Model]:
         raise ValueError(f'unknown model kind {kind!r}; valid kinds: {", ".join(KINDS)}') from None
 
 
-def create(kind: str, **params: Any) -> Model:
+def create(kind: str, **params: Any) -> Model[Any]:
     """Build the model ``kind`` from keyword parameters (nested ones as dicts).
 
     ``terrain='carpet'`` (any preset of :data:`mr_dynamics.friction.TERRAINS`) fills the
@@ -57,7 +60,7 @@ def create(kind: str, **params: Any) -> Model:
 
 
 __all__ = ['KINDS', 'REGISTRY', 'CarLike', 'CarLikeParams', 'FloatArray', 'Model', 'WheeledModel',
-           'create', 'model_class',
+           'create', 'model_class', 'register',
            'wrap_angle', 'yaw_quaternion', 'DiffDrive', 'DiffDriveParams', 'DiffDriveSlip',
            'DiffDriveSlipParams', 'FirstOrder',
            'FirstOrderParams', 'Mecanum4', 'Mecanum4Params', 'Omni3', 'Omni3Params', 'Unicycle',

@@ -11,15 +11,30 @@ states: their twist and wheel speeds come from the input, so those methods take 
 from __future__ import annotations
 
 import math
-from typing import Any, ClassVar, Sequence
+from typing import Any, ClassVar, Generic, Sequence, TypeVar
 
 import numpy as np
 import numpy.typing as npt
 
-from ..actuators import make_actuator
+from ._common import ActuatedParams
+from ..actuators import Actuator, make_actuator
 from ..params import ParamsBase
 
 FloatArray = npt.NDArray[np.float64]
+P = TypeVar('P', bound=ParamsBase)
+AP = TypeVar('AP', bound=ActuatedParams)
+ModelClass = TypeVar('ModelClass', bound='type[Model[Any]]')
+
+REGISTRY: dict[str, type[Model[Any]]] = {}
+"""Model class by kind name, filled by :func:`register`."""
+
+
+def register(cls: ModelClass) -> ModelClass:
+    """Class decorator: make ``cls`` buildable as ``models.create(cls.kind)``."""
+    if cls.kind in REGISTRY:
+        raise ValueError(f'model kind {cls.kind!r} is registered twice')
+    REGISTRY[cls.kind] = cls
+    return cls
 
 
 def wrap_angle(angle: float) -> float:
@@ -32,26 +47,62 @@ def yaw_quaternion(yaw: float) -> tuple[float, float, float, float]:
     return 0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw)
 
 
-class Model:
+Twist = tuple[float, float, float]
+
+
+class Model(Generic[P]):
     """Base of every model: the public API of ``mr_dynamics.models``.
 
-    Subclasses set ``kind``, ``Params``, ``state_names``, ``input_names`` and implement ``f``.
-    The planar pose is the states ``x``, ``y``, ``yaw`` at ``pose_indices``.
+    Subclasses set ``kind``, ``Params``, ``state_names``, ``input_names``, ``input_units`` and
+    implement ``f``. The planar pose is the states ``x``, ``y``, ``yaw`` at ``pose_indices``;
+    the body twist is the states at ``twist_indices``. The class attributes below declare what
+    a kind has, so that callers ask instead of guessing from names.
     """
 
     kind: ClassVar[str]
     Params: ClassVar[type[ParamsBase]]
     description: ClassVar[str] = ''
     pose_indices: ClassVar[tuple[int, int, int]] = (0, 1, 2)
+    #: Indices of the body twist (vx, vy, wz) among the states; None: identically zero.
+    twist_indices: ClassVar[tuple[int | None, int | None, int | None]] = (None, None, None)
     #: Default joint names of the wheels, in the order of wheel_speeds().
     wheel_joint_names: ClassVar[tuple[str, ...]] = ()
+    #: The body twist is the input (no velocity states): body_twist and friends need ``u``.
+    kinematic: ClassVar[bool] = False
+    #: Index of the steering command among the inputs (None: no steering).
+    steering_input: ClassVar[int | None] = None
+    #: One input per wheel joint, each driving that wheel through the actuator.
+    inputs_drive_wheels: ClassVar[bool] = False
 
     state_names: tuple[str, ...]
     input_names: tuple[str, ...]
+    #: Unit of each input, in the order of ``input_names``.
+    input_units: tuple[str, ...]
 
-    def __init__(self, params: ParamsBase) -> None:
-        self.params = params
+    def __init__(self, params: P) -> None:
+        self.params: P = params
         self.wrapped_indices: tuple[int, ...] = (self.pose_indices[2],)
+
+    # --- declared capabilities ----------------------------------------------------------
+    @property
+    def actuator_kind(self) -> str:
+        """'torque', 'dc_motor', or 'none' for kinds without a wheel actuator."""
+        return 'none'
+
+    @property
+    def input_unit(self) -> str:
+        """The inputs' unit, or their units joined by ', ' when they differ."""
+        units = tuple(dict.fromkeys(self.input_units))
+        return units[0] if len(units) == 1 else ', '.join(self.input_units)
+
+    def velocity_feedforward(self) -> float:
+        """Input per wheel rad/s that holds a wheel's speed unloaded (K_e N for DC motors)."""
+        return 0.0
+
+    def no_slip_equivalent(self) -> tuple[Model[Any], list[int]] | None:
+        """The rigid model this one tends to without slip and its states' indices here, or
+        None when the model has no slip (a controller inverts the equivalent)."""
+        return None
 
     # --- dynamics -----------------------------------------------------------------------
     def f(self, x: FloatArray, u: FloatArray) -> FloatArray:
@@ -62,15 +113,41 @@ class Model:
         """The rest state at the origin."""
         return np.zeros(len(self.state_names))
 
+    def moving_state(self, twist: Sequence[float], u: FloatArray | None = None) -> FloatArray:
+        """A state at the origin moving with body twist (vx, vy, wz), rolling without slip;
+        components the kind cannot have are ignored. With ``u``, actuator states (currents)
+        take their steady values under that input."""
+        x = self.default_state()
+        for index, value in zip(self.twist_indices, twist):
+            if index is not None:
+                x[index] = float(value)
+        return x
+
     def input_limits(self) -> tuple[FloatArray, FloatArray]:
-        """Lower and upper bounds of each input (±inf where unbounded)."""
+        """Lower and upper bounds of each input (finite for every kind's defaults)."""
         n = len(self.input_names)
         return np.full(n, -math.inf), np.full(n, math.inf)
 
-    @property
-    def input_unit(self) -> str:
-        """Unit of the inputs ('N·m', 'V', or a mixed description)."""
-        return ''
+    def twist_rate(self, x: FloatArray, u: FloatArray) -> Twist:
+        """Time derivative of :meth:`body_twist` (dvx/dt, dvy/dt, dwz/dt) under input ``u``;
+        zeros for kinematic kinds, whose twist is the held input."""
+        if self.kinematic:
+            return 0.0, 0.0, 0.0
+        return self.body_twist(self.f(x, u))
+
+    def twist_rate_for_effort(self, x: FloatArray, effort: FloatArray) -> Twist:
+        """:meth:`twist_rate` with the actuator replaced by ``effort``: affine in ``effort``.
+
+        Efforts are the wheel torques at the axles [N·m] in place of the actuator inputs (other
+        inputs, such as steering, unchanged), unsaturated; for kinds without an actuator the
+        inputs themselves, unsaturated. Controllers solve this for the efforts.
+        """
+        return self.twist_rate(x, effort)
+
+    def inputs_for_effort(self, x: FloatArray, effort: FloatArray) -> FloatArray:
+        """The inputs that apply ``effort`` at state ``x`` (the actuator's inverse; quasi-static
+        for DC motors with inductance), unsaturated."""
+        return np.array(effort, dtype=float)
 
     # --- state bookkeeping --------------------------------------------------------------
     def wrap(self, x: FloatArray, in_place: bool = False) -> FloatArray:
@@ -109,23 +186,16 @@ class Model:
         px, py, yaw = self.pose(x)
         return (px, py, 0.0), yaw_quaternion(yaw)
 
-    def body_twist(self, x: FloatArray, u: FloatArray | None = None) -> tuple[float, float, float]:
-        """Base-frame twist (vx [m/s], vy [m/s], wz [rad/s])."""
-        raise NotImplementedError
+    def body_twist(self, x: FloatArray, u: FloatArray | None = None) -> Twist:
+        """Base-frame twist (vx [m/s], vy [m/s], wz [rad/s]): the states at twist_indices."""
+        values = [0.0 if i is None else float(x[i]) for i in self.twist_indices]
+        return values[0], values[1], values[2]
 
     def body_twist3d(self, x: FloatArray, u: FloatArray | None = None
                      ) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
         """Base-frame linear [m/s] and angular [rad/s] velocity vectors."""
         vx, vy, wz = self.body_twist(x, u)
         return (vx, vy, 0.0), (0.0, 0.0, wz)
-
-    def twist_rate(self, x: FloatArray, u: FloatArray) -> tuple[float, float, float]:
-        """Time derivative of :meth:`body_twist` (dvx/dt, dvy/dt, dwz/dt) under input ``u``.
-
-        The default reads it from ``f`` the way ``body_twist`` reads the state, which holds
-        whenever the twist components are states; kinematic models raise ValueError.
-        """
-        return self.body_twist(self.f(x, u))
 
     def wheel_speeds(self, x: FloatArray, u: FloatArray | None = None) -> FloatArray:
         """Wheel spin rates [rad/s], in the order of ``wheel_joint_names``."""
@@ -196,33 +266,40 @@ class DifferentialWheels:
         return np.array([(v - a * w) / r, (v + a * w) / r])
 
 
-class WheeledModel(Model):
+class WheeledModel(Model[AP]):
     """A model whose inputs drive wheels through an actuator (torque source or DC motor).
 
     Subclasses define the mechanical part: ``mech_state_names``, ``wheel_labels``,
-    ``_wheel_speeds(xm)``, ``_f_mech(xm, wheel_speeds, tau) -> list``, ``_kinetic_energy(xm)``,
+    ``_wheel_speeds(xm)``, ``_f_mech(xm, wheel_speeds, tau, extra) -> list`` (``extra``: the
+    inputs after the actuator's, e.g. steering), ``_kinetic_energy(xm)``,
     ``_dissipation(xm, tau)`` and ``mech_velocity_indices``; the actuator adds its inputs,
     limits and states. ``wheel_angle_indices`` locate the wheel angles in the state.
     """
 
+    inputs_drive_wheels: ClassVar[bool] = True
     mech_state_names: ClassVar[tuple[str, ...]]
     wheel_labels: ClassVar[tuple[str, ...]]
     wheel_angle_indices: ClassVar[tuple[int, ...]]
     mech_velocity_indices: ClassVar[tuple[int, ...]]
 
-    def __init__(self, params: Any) -> None:
+    def __init__(self, params: AP) -> None:
         super().__init__(params)
-        self.actuator = make_actuator(params.actuator, params.torque, params.motor,
-                                      self.wheel_labels)
+        self.actuator: Actuator = make_actuator(params.actuator, params.torque, params.motor,
+                                                self.wheel_labels)
         self.n_mech = len(self.mech_state_names)
+        self.n_drive = len(self.actuator.input_names)
         self.state_names = self.mech_state_names + self.actuator.state_names
         self.input_names = self.actuator.input_names
-        #: Wheel inertia including the reflected rotor [kg·m²].
+        self.input_units = (self.actuator.input_unit,) * self.n_drive
+        #: Wheel inertia including the actuator's reflected inertia [kg·m²].
         self.total_wheel_inertia = params.wheel_inertia + self.actuator.reflected_inertia
 
     @property
-    def input_unit(self) -> str:
-        return self.actuator.input_unit
+    def actuator_kind(self) -> str:
+        return self.actuator.kind
+
+    def velocity_feedforward(self) -> float:
+        return self.actuator.velocity_feedforward()
 
     def input_limits(self) -> tuple[FloatArray, FloatArray]:
         lim = self.actuator.input_limit
@@ -230,10 +307,10 @@ class WheeledModel(Model):
         return np.full(n, -lim), np.full(n, lim)
 
     @staticmethod
-    def _values(a: FloatArray) -> list[float]:
+    def _values(a: FloatArray | Sequence[float]) -> list[float]:
         return a.tolist() if isinstance(a, np.ndarray) else [float(v) for v in a]
 
-    def _split(self, x: FloatArray) -> tuple[list[float], list[float]]:
+    def _split(self, x: FloatArray | Sequence[float]) -> tuple[list[float], list[float]]:
         values = self._values(x)
         return values[:self.n_mech], values[self.n_mech:]
 
@@ -242,11 +319,33 @@ class WheeledModel(Model):
 
     def f_list(self, x: list[float], u: list[float]) -> list[float]:
         """:meth:`f` on plain lists of floats (the fast path of the fixed-step integrators)."""
-        n = self.n_mech
+        n, k = self.n_mech, self.n_drive
         xm = x[:n]
         wheels = self._wheel_speeds(xm)
-        tau, dxa = self.actuator.torques(u, wheels, x[n:])
-        return self._f_mech(xm, wheels, tau) + dxa
+        tau, dxa = self.actuator.torques(u[:k], wheels, x[n:])
+        return self._f_mech(xm, wheels, tau, u[k:]) + dxa
+
+    def twist_rate_for_effort(self, x: FloatArray, effort: FloatArray) -> Twist:
+        xm = self._split(x)[0]
+        e, k = self._values(effort), self.n_drive
+        dxm = self._f_mech(xm, self._wheel_speeds(xm), e[:k], e[k:])
+        return self.body_twist(np.array(dxm))
+
+    def inputs_for_effort(self, x: FloatArray, effort: FloatArray) -> FloatArray:
+        xm = self._split(x)[0]
+        e, k = self._values(effort), self.n_drive
+        return np.array(self.actuator.inputs_for_torques(e[:k], self._wheel_speeds(xm)) + e[k:])
+
+    def moving_state(self, twist: Sequence[float], u: FloatArray | None = None) -> FloatArray:
+        x = super().moving_state(twist, u)
+        self._roll(x)
+        if u is not None and self.actuator.state_names:
+            wheels = self._wheel_speeds(x[:self.n_mech].tolist())
+            x[self.n_mech:] = self.actuator.steady_state(self._values(u)[:self.n_drive], wheels)
+        return x
+
+    def _roll(self, x: FloatArray) -> None:
+        """Set wheel-speed states (if any) to roll without slip at the state's twist."""
 
     def velocity_indices(self) -> tuple[int, ...]:
         return self.mech_velocity_indices + tuple(range(self.n_mech, len(self.state_names)))
@@ -259,11 +358,13 @@ class WheeledModel(Model):
 
     def wheel_torques(self, x: FloatArray, u: FloatArray) -> FloatArray:
         xm, xa = self._split(x)
-        return np.array(self.actuator.torques(self._values(u), self._wheel_speeds(xm), xa)[0])
+        drive = self._values(u)[:self.n_drive]
+        return np.array(self.actuator.torques(drive, self._wheel_speeds(xm), xa)[0])
 
     def motor_currents(self, x: FloatArray, u: FloatArray) -> FloatArray:
         xm, xa = self._split(x)
-        return np.array(self.actuator.currents(self._values(u), self._wheel_speeds(xm), xa))
+        drive = self._values(u)[:self.n_drive]
+        return np.array(self.actuator.currents(drive, self._wheel_speeds(xm), xa))
 
     def kinetic_energy(self, x: FloatArray, u: FloatArray | None = None) -> float:
         return self._kinetic_energy(self._split(x)[0])
@@ -274,17 +375,17 @@ class WheeledModel(Model):
 
     def power(self, x: FloatArray, u: FloatArray) -> tuple[float, float]:
         xm, xa = self._split(x)
-        w, uu = self._wheel_speeds(xm), self._values(u)
-        supplied, actuator_loss = self.actuator.power(uu, w, xa)
-        tau, _ = self.actuator.torques(uu, w, xa)
+        w, drive = self._wheel_speeds(xm), self._values(u)[:self.n_drive]
+        supplied, actuator_loss = self.actuator.power(drive, w, xa)
+        tau, _ = self.actuator.torques(drive, w, xa)
         return supplied, actuator_loss + self._dissipation(xm, tau)
 
     # --- to implement -------------------------------------------------------------------
     def _wheel_speeds(self, xm: Sequence[float]) -> list[float]:
         raise NotImplementedError
 
-    def _f_mech(self, xm: Sequence[float], wheels: Sequence[float],
-                tau: Sequence[float]) -> list[float]:
+    def _f_mech(self, xm: Sequence[float], wheels: Sequence[float], tau: Sequence[float],
+                extra: Sequence[float]) -> list[float]:
         raise NotImplementedError
 
     def _kinetic_energy(self, xm: Sequence[float]) -> float:

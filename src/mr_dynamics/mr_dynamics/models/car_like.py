@@ -8,9 +8,10 @@ angle [rad]. Inputs ``(tau_rear, steering_command)``: drive torque [N·m] (or vo
 steering command; the servo is a first-order lag τ_s dψ/dt + ψ = k_s u (target clamped at ±
 max_steering_angle). G is b ahead of Q, the front axle L = b + d ahead.
 
-Dynamic bicycle (4b), with v_yG = vy + b ω and F_d = τ/r::
+Dynamic bicycle (4b), with v_yG = vy + b ω and F_d = τ/r; slip angles in each wheel's frame,
+(v_lon,f, v_lat,f) = R(-ψ) (vx, vy + L ω), so that reverse driving works::
 
-    α_f = ψ - atan2(vy + L ω, vx),  α_r = -atan2(vy, vx),  F_y = sat(C α, μ N),
+    α_f = -atan2(v_lat,f, |v_lon,f|),  α_r = -atan2(vy, |vx|),  F_y = sat(C α, μ N),
     N_f = m g b / L, N_r = m g d / L
     (m + I_0/r²) dvx/dt = F_d - F_yf sin ψ - F_rr + m v_yG ω
     m (dv_yG/dt + vx ω) = F_yr + F_yf cos ψ,     I_G dω/dt = d F_yf cos ψ - b F_yr
@@ -29,8 +30,10 @@ from typing import Sequence
 
 import numpy as np
 
-from ._common import ActuatedParams, wheel_radius_field
-from .base import FloatArray, WheeledModel
+from ._common import (ActuatedParams, motor_field, torque_field, wheel_inertia_field,
+                      wheel_radius_field)
+from .base import FloatArray, register, WheeledModel
+from ..actuators import DCMotorParams, TorqueActuatorParams
 from ..friction import GRAVITY
 from ..params import param
 
@@ -47,8 +50,11 @@ class CarLikeParams(ActuatedParams):
     wheelbase: float = param(0.26, 'm', 'rear to front axle L', gt=0.0)
     cog_offset: float = param(0.13, 'm', 'centre of mass ahead of the rear axle (b)', gt=0.0)
     wheel_radius: float = wheel_radius_field(0.05)
-    wheel_inertia: float = param(1e-4, 'kg·m²', 'spin inertia of the driven wheels and '
-                                 'drivetrain at the wheel', ge=0.0)
+    wheel_inertia: float = wheel_inertia_field(5.5e-5)
+    # The reference's 1e-4 kg·m² (driven wheels and drivetrain) split as 5.5e-5 wheels and
+    # 4.5e-5 drivetrain, for either actuator (J_m = 4.5e-5 / 30²).
+    torque: TorqueActuatorParams = torque_field(reflected_inertia=4.5e-5)
+    motor: DCMotorParams = motor_field(rotor_inertia=5e-8)
     front_cornering_stiffness: float = param(100.0, 'N/rad', 'C_f', gt=0.0)
     rear_cornering_stiffness: float = param(100.0, 'N/rad', 'C_r', gt=0.0)
     friction_coefficient: float = param(0.8, '1', 'tyre-ground friction coefficient μ', gt=0.0)
@@ -77,7 +83,8 @@ def smoothstep(s: float) -> float:
     return s * s * (3.0 - 2.0 * s)
 
 
-class CarLike(WheeledModel):
+@register
+class CarLike(WheeledModel[CarLikeParams]):
     """Rear-drive, front-steer bicycle with lateral tyre forces and a steering servo."""
 
     kind = 'car_like'
@@ -89,12 +96,15 @@ class CarLike(WheeledModel):
     wheel_joint_names = ('rear_wheel_joint', 'front_steering_joint')
     wheel_angle_indices = (7, 6)
     mech_velocity_indices = (3, 4, 5)
-    steering_input = 1  # index of the steering command among the inputs
+    twist_indices = (3, 4, 5)
+    steering_input = 1
+    inputs_drive_wheels = False  # the second input steers
 
     def __init__(self, params: CarLikeParams) -> None:
         super().__init__(params)
         p = params
         self.input_names = self.actuator.input_names + ('steering_command',)
+        self.input_units = (self.actuator.input_unit, '1')
         self.rear_offset = p.wheelbase - p.cog_offset  # d: G to the front axle
         weight = p.mass * GRAVITY
         self.front_load = weight * p.cog_offset / p.wheelbase
@@ -108,13 +118,6 @@ class CarLike(WheeledModel):
         steer = self.params.max_steering_angle / self.params.steering_gain
         return np.append(low[:-1], -steer), np.append(high[:-1], steer)
 
-    def f_list(self, x: list[float], u: list[float]) -> list[float]:
-        n = self.n_mech
-        xm = x[:n]
-        wheels = self._wheel_speeds(xm)
-        tau, dxa = self.actuator.torques(u[:1], wheels, x[n:])
-        return self._f_car(xm, tau[0], u[1]) + dxa
-
     def _wheel_speeds(self, xm: Sequence[float]) -> list[float]:
         return [xm[3] / self.params.wheel_radius]
 
@@ -125,30 +128,40 @@ class CarLike(WheeledModel):
         return np.array([xm[3] / self.params.wheel_radius, steer_rate])
 
     def wheel_torques(self, x: FloatArray, u: FloatArray) -> FloatArray:
-        drive = super().wheel_torques(x, np.asarray(u)[:1])
-        return np.array([drive[0], 0.0])
+        """Rear axle torque [N·m], and 0 for the steering joint."""
+        return np.append(super().wheel_torques(x, u), 0.0)
 
     def _steering_rate(self, steer: float, command: float) -> float:
         p = self.params
         target = min(max(p.steering_gain * command, -p.max_steering_angle), p.max_steering_angle)
         return (target - steer) / p.steering_time_constant
 
+    def slip_angles(self, xm: Sequence[float]) -> tuple[float, float]:
+        """Front and rear slip angles (α_f, α_r) [rad], each in its wheel's own frame with
+        |v_longitudinal|, so that they stay small in reverse (reference §4b, corrected)."""
+        p = self.params
+        vx, vy, w, steer = xm[3], xm[4], xm[5], xm[6]
+        front_lateral = vy + p.wheelbase * w  # at the front axle, in the body frame
+        c, s = math.cos(steer), math.sin(steer)
+        front_long, front_lat = vx * c + front_lateral * s, -vx * s + front_lateral * c
+        return -math.atan2(front_lat, abs(front_long)), -math.atan2(vy, abs(vx))
+
     def lateral_forces(self, xm: Sequence[float]) -> tuple[float, float]:
         """Front and rear lateral tyre forces (F_yf, F_yr) [N], saturated at μ N."""
         p = self.params
-        vx, vy, w, steer = xm[3], xm[4], xm[5], xm[6]
-        alpha_f = steer - math.atan2(vy + p.wheelbase * w, vx)
-        alpha_r = -math.atan2(vy, vx)
+        alpha_f, alpha_r = self.slip_angles(xm)
         lim_f, lim_r = p.friction_coefficient * self.front_load, \
             p.friction_coefficient * self.rear_load
         return (min(max(p.front_cornering_stiffness * alpha_f, -lim_f), lim_f),
                 min(max(p.rear_cornering_stiffness * alpha_r, -lim_r), lim_r))
 
-    def _f_car(self, xm: Sequence[float], tau: float, command: float) -> list[float]:
+    def _f_mech(self, xm: Sequence[float], wheels: Sequence[float], tau: Sequence[float],
+                extra: Sequence[float]) -> list[float]:
         p = self.params
+        command = extra[0]
         yaw, vx, vy, w, steer = xm[2], xm[3], xm[4], xm[5], xm[6]
         steer_rate = self._steering_rate(steer, command)
-        drive = tau / p.wheel_radius - self._rolling * math.tanh(vx / p.friction_smoothing)
+        drive = tau[0] / p.wheel_radius - self._rolling * math.tanh(vx / p.friction_smoothing)
         blend = smoothstep((abs(vx) - p.blend_speed_low) /
                            (p.blend_speed_high - p.blend_speed_low))
         dyn = self._dynamic(vx, vy, w, steer, drive, xm) if blend > 0.0 else (0.0, 0.0, 0.0)
@@ -181,10 +194,6 @@ class CarLike(WheeledModel):
             (vx * tan_s / p.wheelbase - w) / RELAXATION
         return vx_dot, -vy / RELAXATION, w_dot
 
-    def _f_mech(self, xm: Sequence[float], wheels: Sequence[float],
-                tau: Sequence[float]) -> list[float]:
-        raise NotImplementedError('car_like integrates through f_list (it has a steering input)')
-
     def _kinetic_energy(self, xm: Sequence[float]) -> float:
         p = self.params
         vx, vy, w = xm[3], xm[4], xm[5]
@@ -199,12 +208,6 @@ class CarLike(WheeledModel):
         front_lateral = -vx * math.sin(steer) + (vy + p.wheelbase * w) * math.cos(steer)
         rolling = self._rolling * math.tanh(vx / p.friction_smoothing) * vx
         return rolling - fyf * front_lateral - fyr * vy
-
-    def power(self, x: FloatArray, u: FloatArray) -> tuple[float, float]:
-        return super().power(x, np.asarray(u)[:1])
-
-    def body_twist(self, x: FloatArray, u: FloatArray | None = None) -> tuple[float, float, float]:
-        return float(x[3]), float(x[4]), float(x[5])
 
     def forward_kinematics(self, wheel_speeds: Sequence[float]) -> tuple[float, float, float]:
         """Rear wheel rate to forward speed; the yaw rate needs the steering angle (see

@@ -7,7 +7,8 @@ pose of the axle midpoint Q (= base_link) in the world [m, m, rad], forward spee
 yaw rate [rad/s], wheel angles [rad]. Inputs ``(tau_left, tau_right)`` [N·m] at the wheel axles,
 or ``(voltage_left, voltage_right)`` [V] with ``actuator='dc_motor'``.
 
-With the centre of mass G a distance b ahead of Q, I_Q = I_G + m b², wheel inertia I_0 and the
+With the centre of mass G a distance b ahead of Q, I_Q = I_G + m b², wheel inertia I_0 (the bare
+wheel_inertia plus the actuator's reflected drivetrain inertia, 3.75e-4 + 9e-4 by default) and the
 per-wheel resisting torque τ_f,i = β ω_i + (τ_c + r C_rr m g / 2) sgn_ε(ω_i)::
 
     (m + 2 I_0/r²) dv/dt     = (τ_l + τ_r - τ_f,l - τ_f,r)/r + m b ω²
@@ -27,8 +28,9 @@ from typing import Sequence
 
 import numpy as np
 
-from ._common import ActuatedParams, wheel_radius_field, wheel_separation_field
-from .base import DifferentialWheels, FloatArray, WheeledModel
+from ._common import (ActuatedParams, wheel_inertia_field, wheel_radius_field,
+                      wheel_separation_field)
+from .base import DifferentialWheels, FloatArray, register, WheeledModel
 from ..friction import GRAVITY, smooth_sign
 from ..params import param
 
@@ -43,8 +45,7 @@ class DiffDriveParams(ActuatedParams):
     wheel_radius: float = wheel_radius_field()
     wheel_separation: float = wheel_separation_field()
     cog_offset: float = param(0.0255, 'm', 'centre of mass ahead of the axle midpoint (b)')
-    wheel_inertia: float = param(1.275e-3, 'kg·m²', 'spin inertia per wheel I_0 (wheel plus '
-                                 'reflected rotor; dc_motor adds N²·motor.rotor_inertia)', ge=0.0)
+    wheel_inertia: float = wheel_inertia_field(3.75e-4)
     viscous_friction: float = param(5e-3, 'N·m·s/rad', 'viscous friction β per wheel', ge=0.0)
     coulomb_friction: float = param(0.0, 'N·m', 'Coulomb friction torque per wheel', ge=0.0)
     rolling_resistance: float = param(0.0, '1', 'rolling-resistance coefficient C_rr '
@@ -53,7 +54,8 @@ class DiffDriveParams(ActuatedParams):
                                       'friction ramp up (tanh)', gt=0.0)
 
 
-class DiffDrive(DifferentialWheels, WheeledModel):
+@register
+class DiffDrive(DifferentialWheels, WheeledModel[DiffDriveParams]):
     """Differential drive, general Lagrange model with COG offset, wheel inertia, friction."""
 
     kind = 'diff_drive'
@@ -65,6 +67,7 @@ class DiffDrive(DifferentialWheels, WheeledModel):
     wheel_joint_names = ('left_wheel_joint', 'right_wheel_joint')
     wheel_angle_indices = (5, 6)
     mech_velocity_indices = (3, 4)
+    twist_indices = (3, None, 4)
 
     def __init__(self, params: DiffDriveParams) -> None:
         super().__init__(params)
@@ -87,8 +90,8 @@ class DiffDrive(DifferentialWheels, WheeledModel):
         beta, eps = self.params.viscous_friction, self.params.friction_smoothing
         return [beta * wi + self._breakaway * smooth_sign(wi, eps) for wi in wheel_speeds]
 
-    def _f_mech(self, xm: Sequence[float], wheels: Sequence[float],
-                tau: Sequence[float]) -> list[float]:
+    def _f_mech(self, xm: Sequence[float], wheels: Sequence[float], tau: Sequence[float],
+                extra: Sequence[float]) -> list[float]:
         _, _, yaw, v, w = xm[:5]
         w_l, w_r = wheels
         beta, stick = self.params.viscous_friction, self._breakaway
@@ -109,9 +112,6 @@ class DiffDrive(DifferentialWheels, WheeledModel):
     def _dissipation(self, xm: Sequence[float], tau: Sequence[float]) -> float:
         wheels = self._wheel_speeds(xm)
         return sum(fi * wi for fi, wi in zip(self.resisting_torques(wheels), wheels))
-
-    def body_twist(self, x: FloatArray, u: FloatArray | None = None) -> tuple[float, float, float]:
-        return float(x[3]), 0.0, float(x[4])
 
     def wheel_space_matrices(self) -> tuple[FloatArray, float]:
         """Wheel-rate form M ω̇_w + c_b (ω_r - ω_l) [[0, 1], [-1, 0]] ω_w + τ_f = τ.

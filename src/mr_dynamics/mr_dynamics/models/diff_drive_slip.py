@@ -27,10 +27,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Sequence
+from typing import Any, Sequence
 
-from ._common import ActuatedParams, wheel_radius_field, wheel_separation_field
-from .base import DifferentialWheels, FloatArray, WheeledModel
+from ._common import (ActuatedParams, wheel_inertia_field, wheel_radius_field,
+                      wheel_separation_field)
+from .base import DifferentialWheels, FloatArray, Model, register, WheeledModel
 from ..friction import GRAVITY
 from ..params import param
 
@@ -46,8 +47,7 @@ class DiffDriveSlipParams(ActuatedParams):
     wheel_separation: float = wheel_separation_field()
     cog_offset: float = param(0.0255, 'm', 'centre of mass ahead of the axle midpoint (b)', ge=0.0)
     caster_offset: float = param(0.20, 'm', 'caster ahead of the axle midpoint (L_c)', gt=0.0)
-    wheel_inertia: float = param(1.275e-3, 'kg·m²', 'spin inertia per wheel I_0 (plus '
-                                 'reflected rotor; dc_motor adds N²·motor.rotor_inertia)', gt=0.0)
+    wheel_inertia: float = wheel_inertia_field(3.75e-4, gt=0.0)
     viscous_friction: float = param(5e-3, 'N·m·s/rad', 'viscous friction β per wheel', ge=0.0)
     rolling_resistance: float = param(0.015, '1', 'rolling-resistance coefficient C_rr', ge=0.0)
     friction_coefficient: float = param(0.75, '1', 'tyre-ground friction coefficient μ',
@@ -67,7 +67,8 @@ class DiffDriveSlipParams(ActuatedParams):
                              'm g b / L_c must stay below the weight)')
 
 
-class DiffDriveSlip(DifferentialWheels, WheeledModel):
+@register
+class DiffDriveSlip(DifferentialWheels, WheeledModel[DiffDriveSlipParams]):
     """Differential drive whose wheels slip: traction forces from slip ratio and angle."""
 
     kind = 'diff_drive_slip'
@@ -79,6 +80,7 @@ class DiffDriveSlip(DifferentialWheels, WheeledModel):
     wheel_joint_names = ('left_wheel_joint', 'right_wheel_joint')
     wheel_angle_indices = (8, 9)
     mech_velocity_indices = (3, 4, 5, 6, 7)
+    twist_indices = (3, 4, 5)
 
     def __init__(self, params: DiffDriveSlipParams) -> None:
         super().__init__(params)
@@ -111,8 +113,8 @@ class DiffDriveSlip(DifferentialWheels, WheeledModel):
             forces.append((fx, fy, kappa, alpha))
         return forces
 
-    def _f_mech(self, xm: Sequence[float], wheels: Sequence[float],
-                tau: Sequence[float]) -> list[float]:
+    def _f_mech(self, xm: Sequence[float], wheels: Sequence[float], tau: Sequence[float],
+                extra: Sequence[float]) -> list[float]:
         p = self.params
         yaw, vx, vy, w = xm[2], xm[3], xm[4], xm[5]
         (fxl, fyl, _, _), (fxr, fyr, _, _) = self.tyre_forces(xm)
@@ -146,10 +148,10 @@ class DiffDriveSlip(DifferentialWheels, WheeledModel):
         drag = self._rolling * math.tanh(vx / p.friction_smoothing)
         return p.viscous_friction * (xm[6] ** 2 + xm[7] ** 2) + drag * vx + slip
 
-    def body_twist(self, x: FloatArray, u: FloatArray | None = None) -> tuple[float, float, float]:
-        return float(x[3]), float(x[4]), float(x[5])
+    def _roll(self, x: FloatArray) -> None:
+        x[6:8] = self.inverse_kinematics((float(x[3]), 0.0, float(x[5])))
 
-    def no_slip_equivalent(self) -> tuple[WheeledModel, list[int]]:
+    def no_slip_equivalent(self) -> tuple[Model[Any], list[int]]:
         """The ``diff_drive`` this model tends to with stiff tyres, and its states' indices
         here (the cmd_vel bridge inverts it)."""
         from .diff_drive import DiffDrive, DiffDriveParams

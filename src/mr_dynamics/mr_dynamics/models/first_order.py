@@ -18,12 +18,16 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ._common import wheel_radius_field, wheel_separation_field
-from .base import DifferentialWheels, FloatArray, Model
+from .base import DifferentialWheels, FloatArray, Model, register, Twist
 from ..params import param, ParamsBase
+
+if TYPE_CHECKING:
+    from .diff_drive import DiffDrive
 
 
 @dataclasses.dataclass(frozen=True)
@@ -37,13 +41,21 @@ class FirstOrderParams(ParamsBase):
     angular_gain: float = param(1.0, 'rad/s per command unit', 'steady-state gain K_ω', gt=0.0)
     wheel_radius: float = wheel_radius_field()
     wheel_separation: float = wheel_separation_field()
-    mass: float = param(4.0, 'kg', 'effective translational mass m_v, for the energy report',
-                        ge=0.0)
-    inertia: float = param(0.0584, 'kg·m²', 'effective yaw inertia I_ω, for the energy report',
-                           ge=0.0)
+    linear_command_limit: float = param(1.0, 'command units', 'saturation of |linear_command| '
+                                        '(default: 1 m/s with unit gain, the no-load speed '
+                                        '20 rad/s × r of the reference gearmotor)', gt=0.0,
+                                        allow_inf=True)
+    angular_command_limit: float = param(4.0, 'command units', 'saturation of '
+                                         '|angular_command| (default: 4 rad/s with unit gain)',
+                                         gt=0.0, allow_inf=True)
+    mass: float = param(5.02, 'kg', 'effective translational mass m_v = m + 2 I_0 / r², for '
+                        'the energy report (default: that of diff_drive)', ge=0.0)
+    inertia: float = param(0.0784, 'kg·m²', 'effective yaw inertia I_ω = I_Q + 2 a² I_0 / r², '
+                           'for the energy report (default: that of diff_drive)', ge=0.0)
 
 
-class FirstOrder(DifferentialWheels, Model):
+@register
+class FirstOrder(DifferentialWheels, Model[FirstOrderParams]):
     """First-order (v, ω) velocity response, e.g. an identified velocity-controlled base."""
 
     kind = 'first_order'
@@ -51,30 +63,39 @@ class FirstOrder(DifferentialWheels, Model):
     description = 'first-order velocity model, inputs (linear_command, angular_command)'
     state_names = ('x', 'y', 'yaw', 'v', 'omega', 'left_wheel_angle', 'right_wheel_angle')
     input_names = ('linear_command', 'angular_command')
+    input_units = ('command units', 'command units')
     wheel_joint_names = ('left_wheel_joint', 'right_wheel_joint')
+    twist_indices = (3, None, 4)
 
     def __init__(self, params: FirstOrderParams) -> None:
         super().__init__(params)
         self.half_track = 0.5 * params.wheel_separation
 
-    @property
-    def input_unit(self) -> str:
-        return 'command units'
+    def input_limits(self) -> tuple[FloatArray, FloatArray]:
+        high = np.array([self.params.linear_command_limit, self.params.angular_command_limit])
+        return -high, high
 
-    def f(self, x: FloatArray, u: FloatArray) -> FloatArray:
+    def _saturated(self, u: FloatArray) -> tuple[float, float]:
+        vmax, wmax = self.params.linear_command_limit, self.params.angular_command_limit
+        return min(max(float(u[0]), -vmax), vmax), min(max(float(u[1]), -wmax), wmax)
+
+    def _derivative(self, x: FloatArray, u_v: float, u_w: float) -> FloatArray:
         p = self.params
         yaw, v, w = float(x[2]), float(x[3]), float(x[4])
         r, a = p.wheel_radius, self.half_track
         return np.array([v * math.cos(yaw), v * math.sin(yaw), w,
-                         (p.linear_gain * float(u[0]) - v) / p.linear_time_constant,
-                         (p.angular_gain * float(u[1]) - w) / p.angular_time_constant,
+                         (p.linear_gain * u_v - v) / p.linear_time_constant,
+                         (p.angular_gain * u_w - w) / p.angular_time_constant,
                          (v - a * w) / r, (v + a * w) / r])
+
+    def f(self, x: FloatArray, u: FloatArray) -> FloatArray:
+        return self._derivative(x, *self._saturated(u))
+
+    def twist_rate_for_effort(self, x: FloatArray, effort: FloatArray) -> Twist:
+        return self.body_twist(self._derivative(x, float(effort[0]), float(effort[1])))
 
     def velocity_indices(self) -> tuple[int, ...]:
         return (3, 4)
-
-    def body_twist(self, x: FloatArray, u: FloatArray | None = None) -> tuple[float, float, float]:
-        return float(x[3]), 0.0, float(x[4])
 
     def wheel_speeds(self, x: FloatArray, u: FloatArray | None = None) -> FloatArray:
         r, a = self.params.wheel_radius, self.half_track
@@ -92,29 +113,34 @@ class FirstOrder(DifferentialWheels, Model):
         """Power of the equivalent mass-dampers: in m_v v K_v u_v/τ_v + …, lost m_v v²/τ_v."""
         p = self.params
         v, w = float(x[3]), float(x[4])
-        supplied = (p.mass * v * p.linear_gain * float(u[0]) / p.linear_time_constant
-                    + p.inertia * w * p.angular_gain * float(u[1]) / p.angular_time_constant)
+        u_v, u_w = self._saturated(u)
+        supplied = (p.mass * v * p.linear_gain * u_v / p.linear_time_constant
+                    + p.inertia * w * p.angular_gain * u_w / p.angular_time_constant)
         lost = (p.mass * v * v / p.linear_time_constant
                 + p.inertia * w * w / p.angular_time_constant)
         return supplied, lost
 
 
-def from_dc_drive(model: Model) -> FirstOrderParams:
+def from_dc_drive(model: DiffDrive) -> FirstOrderParams:
     """First-order parameters equivalent to a ``diff_drive`` with ``actuator='dc_motor'``.
 
-    Exact when the drive has cog_offset = 0, no Coulomb or rolling friction and quasi-static
-    current (armature_inductance = 0); the commands are then (V_r + V_l)/2 and (V_r - V_l)/2.
+    Exact when the drive has cog_offset = 0, no Coulomb or rolling friction, quasi-static
+    current (armature_inductance = 0) and every wheel driven (not back-driven: the gear
+    efficiency differs then); the commands are (V_r + V_l)/2 and (V_r - V_l)/2, each limited
+    at the supply voltage (the drive's true bound is |u_v| + |u_ω| <= voltage_limit).
     """
     p = model.params
-    if getattr(p, 'actuator', None) != 'dc_motor':
-        raise ValueError('from_dc_drive needs a diff_drive model with actuator = dc_motor')
+    if model.actuator_kind != 'dc_motor':
+        raise ValueError(f'from_dc_drive needs a diff_drive model with actuator = dc_motor, '
+                         f'not {model.actuator_kind!r}')
     m = p.motor
     b_e = (m.gear_efficiency * m.gear_ratio ** 2 * m.torque_constant * m.back_emf_constant
            / m.armature_resistance + m.gear_ratio ** 2 * m.viscous_damping + p.viscous_friction)
     drive = m.gear_efficiency * m.gear_ratio * m.torque_constant / m.armature_resistance
     r, a = p.wheel_radius, 0.5 * p.wheel_separation
-    m_v, i_w = model.effective_mass, model.effective_inertia  # type: ignore[attr-defined]
+    m_v, i_w = model.effective_mass, model.effective_inertia
     return FirstOrderParams(
+        linear_command_limit=m.voltage_limit, angular_command_limit=m.voltage_limit,
         linear_time_constant=m_v * r * r / (2.0 * b_e), linear_gain=drive * r / b_e,
         angular_time_constant=i_w * r * r / (2.0 * a * a * b_e),
         angular_gain=drive * r / (a * b_e),

@@ -4,7 +4,7 @@
 
 Body twist ν = (vx, vy, ω) at the centre of mass (= base_link), wheel rates ω_w = J ν with a
 constant n×3 Jacobian J (each wheel rolls without slip along its drive direction, its rollers
-turn freely across it). With wheel + rotor inertia I_0 and viscous friction β per wheel, body
+turn freely across it). With wheel + drivetrain inertia I_0 and viscous friction β per wheel, body
 viscous friction D = diag(friction_x, friction_y, friction_yaw) and wheel torques τ, Lagrange's
 equations in the body frame are (reference §5 and §6)::
 
@@ -16,12 +16,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import ClassVar, Sequence
+from typing import ClassVar, Sequence, TypeVar
 
 import numpy as np
 
-from ._common import ActuatedParams
+from ._common import ActuatedParams, motor_field, torque_field, wheel_inertia_field
 from .base import FloatArray, WheeledModel
+from ..actuators import DCMotorParams, TorqueActuatorParams
 from ..params import param
 
 
@@ -29,19 +30,26 @@ from ..params import param
 class HolonomicParams(ActuatedParams):
     """Wheel and body friction parameters shared by omni3 and mecanum4."""
 
-    wheel_inertia: float = param(3e-4, 'kg·m²', 'spin inertia per wheel (plus reflected '
-                                 'rotor; dc_motor adds N²·motor.rotor_inertia)', ge=0.0)
+    wheel_inertia: float = wheel_inertia_field(1.2e-4)
+    # The reference's 3e-4 kg·m² per wheel (wheel + rotor) split as 1.2e-4 wheel and 1.8e-4
+    # drivetrain, for either actuator (J_m = 1.8e-4 / 30²).
+    torque: TorqueActuatorParams = torque_field(reflected_inertia=1.8e-4)
+    motor: DCMotorParams = motor_field(rotor_inertia=2e-7)
     viscous_friction: float = param(2e-3, 'N·m·s/rad', 'viscous friction β per wheel', ge=0.0)
     friction_x: float = param(0.0, 'N·s/m', 'body viscous friction along x', ge=0.0)
     friction_y: float = param(0.0, 'N·s/m', 'body viscous friction along y', ge=0.0)
     friction_yaw: float = param(0.0, 'N·m·s/rad', 'body viscous friction about z', ge=0.0)
 
 
-class HolonomicWheeledModel(WheeledModel):
+HP = TypeVar('HP', bound=HolonomicParams)
+
+
+class HolonomicWheeledModel(WheeledModel[HP]):
     """Base of omni3 and mecanum4: subclasses define ``wheel_labels`` and ``jacobian()``."""
 
     pose_indices: ClassVar[tuple[int, int, int]] = (0, 1, 2)
     mech_velocity_indices = (3, 4, 5)
+    twist_indices = (3, 4, 5)
 
     #: Wheel name from its label: states '<name>_angle', joints '<name>_joint'.
     wheel_name_format: ClassVar[str] = '{label}_wheel'
@@ -58,7 +66,7 @@ class HolonomicWheeledModel(WheeledModel):
         """J with ω_w = J (vx, vy, ω) [rad/s per m/s, rad/s per rad/s]."""
         raise NotImplementedError
 
-    def __init__(self, params: object) -> None:
+    def __init__(self, params: HP) -> None:
         super().__init__(params)
         p = self.params
         self.J = self.jacobian()
@@ -74,8 +82,8 @@ class HolonomicWheeledModel(WheeledModel):
         vx, vy, w = xm[3], xm[4], xm[5]
         return [a * vx + b * vy + c * w for a, b, c in self._j]
 
-    def _f_mech(self, xm: Sequence[float], wheels: Sequence[float],
-                tau: Sequence[float]) -> list[float]:
+    def _f_mech(self, xm: Sequence[float], wheels: Sequence[float], tau: Sequence[float],
+                extra: Sequence[float]) -> list[float]:
         yaw, vx, vy, w = xm[2], xm[3], xm[4], xm[5]
         beta, m = self.params.viscous_friction, self.params.mass
         net = [t - beta * wi for t, wi in zip(tau, wheels)]
@@ -97,9 +105,6 @@ class HolonomicWheeledModel(WheeledModel):
         dx, dy, dw = self._body_friction
         return (self.params.viscous_friction * sum(wi * wi for wi in wheels)
                 + dx * xm[3] ** 2 + dy * xm[4] ** 2 + dw * xm[5] ** 2)
-
-    def body_twist(self, x: FloatArray, u: FloatArray | None = None) -> tuple[float, float, float]:
-        return float(x[3]), float(x[4]), float(x[5])
 
     def forward_kinematics(self, wheel_speeds: Sequence[float]) -> tuple[float, float, float]:
         vx, vy, w = self._pinv @ np.asarray(wheel_speeds, dtype=float)

@@ -23,7 +23,7 @@ import math
 import numpy as np
 
 from ._common import wheel_radius_field
-from .base import FloatArray
+from .base import FloatArray, register
 from .holonomic import HolonomicParams, HolonomicWheeledModel
 from ..params import param
 
@@ -43,7 +43,8 @@ class Mecanum4Params(HolonomicParams):
                                 gt=0.0, lt=math.pi / 2)
 
 
-class Mecanum4(HolonomicWheeledModel):
+@register
+class Mecanum4(HolonomicWheeledModel[Mecanum4Params]):
     """Four-mecanum-wheel holonomic base driven by wheel torques."""
 
     kind = 'mecanum4'

@@ -20,9 +20,10 @@ import math
 
 import numpy as np
 
-from ._common import wheel_radius_field
-from .base import FloatArray
+from ._common import motor_field, torque_field, wheel_inertia_field, wheel_radius_field
+from .base import FloatArray, register
 from .holonomic import HolonomicParams, HolonomicWheeledModel
+from ..actuators import DCMotorParams, TorqueActuatorParams
 from ..params import param, vector
 
 
@@ -37,8 +38,11 @@ class Omni3Params(HolonomicParams):
     robot_radius: float = param(0.15, 'm', 'wheel distance from the centre D', gt=0.0)
     wheel_angles: tuple[float, ...] = vector((0.0, 2 * math.pi / 3, 4 * math.pi / 3), 'rad',
                                              'mounting angle θ_i of each wheel from +x')
-    wheel_inertia: float = param(2e-4, 'kg·m²', 'spin inertia per wheel (plus reflected '
-                                 'rotor; dc_motor adds N²·motor.rotor_inertia)', ge=0.0)
+    wheel_inertia: float = wheel_inertia_field(1.1e-4)
+    # The reference's 2e-4 kg·m² per wheel (wheel + rotor) split as 1.1e-4 wheel and 9e-5
+    # drivetrain, for either actuator (J_m = 9e-5 / 30²).
+    torque: TorqueActuatorParams = torque_field(reflected_inertia=9e-5)
+    motor: DCMotorParams = motor_field(rotor_inertia=1e-7)
     viscous_friction: float = param(1e-3, 'N·m·s/rad', 'viscous friction c per wheel', ge=0.0)
 
     def validate(self) -> None:
@@ -49,7 +53,8 @@ class Omni3Params(HolonomicParams):
                              'make the base uncontrollable (rank 3 needed)')
 
 
-class Omni3(HolonomicWheeledModel):
+@register
+class Omni3(HolonomicWheeledModel[Omni3Params]):
     """Three omni wheels at configurable angles: holonomic base driven by wheel torques."""
 
     kind = 'omni3'

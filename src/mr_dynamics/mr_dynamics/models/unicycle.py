@@ -20,7 +20,7 @@ import math
 import numpy as np
 
 from ._common import wheel_radius_field, wheel_separation_field
-from .base import DifferentialWheels, FloatArray, Model
+from .base import DifferentialWheels, FloatArray, Model, register, Twist
 from ..params import param, ParamsBase
 
 
@@ -31,10 +31,12 @@ class UnicycleParams(ParamsBase):
     SECTION = 'unicycle'
     wheel_radius: float = wheel_radius_field()
     wheel_separation: float = wheel_separation_field()
-    max_linear_velocity: float = param(math.inf, 'm/s', 'saturation of |v|', gt=0.0,
-                                       allow_inf=True)
-    max_angular_velocity: float = param(math.inf, 'rad/s', 'saturation of |omega|', gt=0.0,
-                                        allow_inf=True)
+    max_linear_velocity: float = param(1.0, 'm/s', 'saturation of |v| (default: the no-load speed '
+                                       'of the reference gearmotor, 20 rad/s × 0.05 m)',
+                                       gt=0.0, allow_inf=True)
+    max_angular_velocity: float = param(4.0, 'rad/s', 'saturation of |omega| (default: about '
+                                        'half of what opposite wheels at 1 m/s give on the '
+                                        '0.28 m track)', gt=0.0, allow_inf=True)
     mass: float = param(4.0, 'kg', 'mass, for the kinetic-energy report only', ge=0.0)
     inertia: float = param(0.0558, 'kg·m²', 'yaw inertia, for the kinetic-energy report only',
                            ge=0.0)
@@ -47,7 +49,8 @@ def _need_input(u: FloatArray | None, what: str) -> FloatArray:
     return u
 
 
-class Unicycle(DifferentialWheels, Model):
+@register
+class Unicycle(DifferentialWheels, Model[UnicycleParams]):
     """Kinematic unicycle driven by (v, omega)."""
 
     kind = 'unicycle'
@@ -55,15 +58,13 @@ class Unicycle(DifferentialWheels, Model):
     description = 'kinematic unicycle, inputs (v, omega)'
     state_names = ('x', 'y', 'yaw', 'left_wheel_angle', 'right_wheel_angle')
     input_names = ('v', 'omega')
+    input_units = ('m/s', 'rad/s')
     wheel_joint_names = ('left_wheel_joint', 'right_wheel_joint')
+    kinematic = True
 
     def __init__(self, params: UnicycleParams) -> None:
         super().__init__(params)
         self.half_track = 0.5 * params.wheel_separation
-
-    @property
-    def input_unit(self) -> str:
-        return 'm/s, rad/s'
 
     def input_limits(self) -> tuple[FloatArray, FloatArray]:
         hi = np.array([self.params.max_linear_velocity, self.params.max_angular_velocity])
@@ -80,7 +81,7 @@ class Unicycle(DifferentialWheels, Model):
         return np.array([v * math.cos(yaw), v * math.sin(yaw), w, (v - a * w) / r,
                          (v + a * w) / r])
 
-    def body_twist(self, x: FloatArray, u: FloatArray | None = None) -> tuple[float, float, float]:
+    def body_twist(self, x: FloatArray, u: FloatArray | None = None) -> Twist:
         v, w = self._saturated(_need_input(u, 'body_twist'))
         return v, 0.0, w
 

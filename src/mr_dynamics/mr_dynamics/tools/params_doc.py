@@ -31,6 +31,18 @@ def _table(cls: Any) -> list[str]:
     return lines
 
 
+def _own_actuator_defaults(cls: Any) -> str:
+    """Sentence listing the kind's nested defaults that differ from the actuator tables."""
+    changed = []
+    for row in describe(cls):
+        if row['kind'] == 'nested':
+            base = type(row['default'])()
+            changed += [f'`{row["name"]}.{name}` = {_value(value)}'
+                        for name, value in row['default'].to_dict().items()
+                        if value != getattr(base, name)]
+    return f' Actuator defaults of this kind: {", ".join(changed)}.' if changed else ''
+
+
 def markdown() -> str:
     """The section's text."""
     lines = ['| kind | description | inputs |', '|---|---|---|']
@@ -43,7 +55,7 @@ def markdown() -> str:
                   f'States `{", ".join(model.state_names)}`; inputs '
                   f'`{", ".join(model.input_names)}` [{model.input_unit}]; wheel joints '
                   f'`{", ".join(model.wheel_joint_names)}`. Config: '
-                  f'`config/robots/{kind}.yaml`.', '']
+                  f'`config/robots/{kind}.yaml`.{_own_actuator_defaults(model.Params)}', '']
         lines += _table(model.Params)
     for title, cls in (('`torque.*` (actuator: torque)', TorqueActuatorParams),
                        ('`motor.*` (actuator: dc_motor)', DCMotorParams)):
