@@ -83,16 +83,22 @@ def test_lockstep_matches_offline_simulation_bit_for_bit_and_repeats(launch, tes
     assert proc.interrupt() == 0
 
 
-def test_command_timeout_stops_the_wheels(launch, test_node):
-    start_lockstep(launch, 'timeout', '-p', 'command_timeout:=0.2')
-    sim = Sim(test_node, 'timeout')
+@pytest.mark.parametrize('behavior', ['coast', 'brake'])
+def test_command_timeout_triggers_the_watchdog(launch, test_node, behavior):
+    start_lockstep(launch, behavior, '-p', 'command_timeout:=0.2',
+                   '-p', f'timeout_behavior:={behavior}')
+    sim = Sim(test_node, behavior)
     sim.hold([0.5, 0.5])
     assert sim.step(150).state.wheel_effort.tolist() == [0.5, 0.5]
     state = sim.step(100).state  # 0.25 s after the command
-    assert state.wheel_effort.tolist() == [0.0, 0.0]
     v = state.twist.linear.x
     later = sim.step(500).state
-    assert 0 < later.twist.linear.x < v  # coasting down under friction, no drive
+    if behavior == 'coast':
+        assert state.wheel_effort.tolist() == [0.0, 0.0]
+        assert 0.5 * v < later.twist.linear.x < v  # coasting down under friction, no drive
+    else:
+        assert all(e < 0.0 for e in state.wheel_effort)  # opposing the motion
+        assert abs(later.twist.linear.x) < 1e-3 < v  # stopped
 
 
 def test_bad_input_is_rejected_and_the_node_keeps_running(launch, test_node):
@@ -216,12 +222,19 @@ def test_unstable_model_faults_and_reset_recovers(launch, test_node, tmp_path):
     robot = tmp_path / 'unstable.yaml'
     robot.write_text('/**:\n  ros__parameters:\n    model:\n      kind: first_order\n'
                      '      linear_time_constant: 1.0e-5\n')
+    refused = launch('simulator', '-r', '__ns:=/refused', '--params-file', str(robot))
+    assert refused.proc.wait(20) == 2
+    line, = [line for line in refused.output().splitlines() if 'error' in line]
+    assert 'dt = 0.001: beyond the rk4 stability limit 2.79e-05 s' in line
     proc = launch('simulator', '-r', '__ns:=/unstable', '--params-file', str(robot),
-                  '-p', 'mode:=lockstep', '-p', 'command_timeout:=100.0')
+                  '-p', 'mode:=lockstep', '-p', 'command_timeout:=100.0',
+                  '-p', 'unstable_dt:=warn')
     sim = Sim(test_node, 'unstable')
     spin_until(test_node, lambda: (sim.command([1.0, 0.0]), sim.step(1).state.state[3] != 0)[1])
     response = call(test_node, sim.step_client, Step.Request(steps=2000))
-    assert not response.success and 'non-finite' in response.message
+    # The divergence is caught at the physical speed bound (or, failing that, at inf/nan).
+    assert not response.success and ('beyond the physical bound' in response.message
+                                      or 'non-finite' in response.message)
     assert all(math.isfinite(v) for v in response.state.state)  # the last finite state is kept
     assert proc.alive()
     call(test_node, sim.reset_client, Reset.Request(reset_time=True))

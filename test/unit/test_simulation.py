@@ -28,8 +28,8 @@ def test_sim_time_is_steps_times_dt():
     assert sim.time_ns == 1_234_000_000
 
 
-def test_command_timeout_drops_to_zero_input():
-    sim = make(command_timeout=0.1)
+def test_command_timeout_coasts_with_zero_input():
+    sim = make(command_timeout=0.1, timeout_behavior='coast')
     sim.hold(np.array([0.2, 0.2]))
     for _ in range(100):
         sim.step()
@@ -58,19 +58,104 @@ def test_saturation_is_counted():
     assert sim.command.tolist() == [1.0, 0.5] and sim.saturated_count == 1
 
 
-@pytest.mark.parametrize('params', [{}, {'actuator': 'dc_motor'}])
-def test_velocity_servo_reaches_the_target(params):
-    sim = make(params=params, velocity_servo_gain=1.0 if not params else 20.0,
-               command_timeout=10.0)
+def cruising(timeout_behavior, **params):
+    """A diff drive at 0.5 m/s whose command has just gone stale."""
+    sim = make(params=params, command_timeout=0.1, timeout_behavior=timeout_behavior)
+    sim.x = np.array([0.0, 0.0, 0.0, 0.5, 0.0, 0.0, 0.0])
+    return sim
+
+
+def distance_until_stopped(sim, seconds=3.0):
+    start = sim.x[0]
+    for _ in range(int(seconds / sim.dt)):
+        sim.step()
+    return sim.x[0] - start, sim.x[3]
+
+
+def test_watchdog_brakes_to_a_stop_within_the_effort_limit():
+    braked = cruising('brake', torque={'effort_limit': 0.5})
+    u = braked.applied_input()
+    assert u.tolist() == [-0.5, -0.5]  # saturated at the limit, opposing the wheel speed
+    distance, speed = distance_until_stopped(braked)
+    # Both wheels at the limit decelerate at 2 τ_max / (r m_v), m_v = m + 2 I_0/r², so the
+    # stopping distance is v² r m_v / (4 τ_max); viscous friction shortens it a little.
+    m_v = 4.0 + 2 * 1.275e-3 / 0.05 ** 2
+    at_limit = 0.5 ** 2 * 0.05 * m_v / (4 * 0.5)
+    assert 0.85 * at_limit < distance < 1.001 * at_limit
+    assert abs(speed) < 1e-3
+    coasted, _ = distance_until_stopped(cruising('coast'))
+    assert coasted > 5 * distance
+
+
+def test_brake_leaves_the_steering_alone_and_stops_the_car():
+    sim = Simulation(models.create('car_like'), ('rear_wheel_joint', 'front_steering_joint'),
+                     1e-3, command_timeout=0.1)
+    sim.x = np.array([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0])
+    u = sim.applied_input()
+    assert u[0] < 0.0 and u[1] == 0.0
+    for _ in range(3000):
+        sim.step()
+    assert abs(sim.model.body_twist(sim.x)[0]) < 1e-3
+
+
+@pytest.mark.parametrize('params', [{'coulomb_friction': 0.02},
+                                    {'actuator': 'dc_motor', 'coulomb_friction': 0.02}])
+def test_pi_velocity_servo_has_no_steady_state_lag(params):
+    sim = make(params=params, command_timeout=10.0)
     sim.hold_velocity(np.array([6.0, 8.0]))
     for _ in range(3000):
         sim.step()
-    np.testing.assert_allclose(sim.model.wheel_speeds(sim.x), [6.0, 8.0], rtol=0.02)
+    # A proportional-only servo would lag by load / gain; the integral removes it.
+    np.testing.assert_allclose(sim.model.wheel_speeds(sim.x), [6.0, 8.0], rtol=1e-4)
 
 
-def test_velocity_commands_need_a_servo():
+def test_derived_servo_gain_gives_the_time_constant():
+    sim = make(command_timeout=10.0, velocity_servo_time_constant=0.05)
+    model = sim.model
+    # Straight line, both wheels: m_v r²/2 + I_0 per wheel sees b = 1 / that.
+    inertia_per_wheel = (4.0 + 2 * 1.275e-3 / 0.05 ** 2) * 0.05 ** 2 / 2
+    # The left wheel alone also turns the robot, so it sees less than the straight-line
+    # inertia: the derived gain lies between I_0/τ and the straight-line value.
+    assert np.all(sim.servo.gains < inertia_per_wheel / 0.05)
+    assert np.all(sim.servo.gains > 1.275e-3 / 0.05)
+    sim.hold_velocity(np.array([5.0, 5.0]))
+    for _ in range(10):
+        sim.step()
+    early = model.wheel_speeds(sim.x)[0]
+    assert 0.5 < early < 1.5  # about 5 (1 - exp(-0.01/0.05)) = 0.9 for a first-order start
+
+
+def test_velocity_commands_can_be_refused():
     with pytest.raises(CommandError, match='velocity_servo_gain'):
-        make().hold_velocity(np.array([1.0, 1.0]))
+        make(velocity_servo_gain=0.0).hold_velocity(np.array([1.0, 1.0]))
+    car = Simulation(models.create('car_like'), ('rear_wheel_joint', 'front_steering_joint'),
+                     1e-3)
+    with pytest.raises(CommandError, match='one actuated input per wheel joint'):
+        car.hold_velocity(np.array([1.0, 0.0]))
+
+
+def test_anchor_restarts_the_timeline_and_drops_the_held_command():
+    sim = make(command_timeout=10.0)
+    sim.hold(np.array([0.2, 0.2]))
+    sim.anchor(7_000_000_000)
+    assert sim.time_ns == 7_000_000_000 and sim.command_stale
+    sim.step()
+    assert sim.time_ns == 7_001_000_000
+
+
+def test_speed_beyond_the_physical_bound_is_a_fault():
+    sim = make(command_timeout=10.0, speed_limit=0.3)
+    sim.hold(np.array([1.0, 1.0]))
+    ok = [sim.step() for _ in range(2000)]
+    assert not all(ok) and 'beyond the physical bound 0.3' in sim.fault
+    sim.reset()
+    assert sim.step() and not sim.fault
+
+
+@pytest.mark.parametrize('pose', [(math.nan, 0.0, 0.0), (0.0, math.inf, 0.0), (0.0, 0.0)])
+def test_bad_initial_pose_is_refused(pose):
+    with pytest.raises(ValueError, match='initial_pose'):
+        make(initial_pose=pose)
 
 
 def test_non_finite_state_faults_and_reset_recovers():

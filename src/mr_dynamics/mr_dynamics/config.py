@@ -15,6 +15,7 @@ from typing import Any, Mapping
 import yaml
 
 from . import models
+from .params import describe, ParamsBase
 
 
 class ConfigError(ValueError):
@@ -71,3 +72,32 @@ def load_robot(path: str | os.PathLike[str]) -> tuple[models.Model, tuple[str, .
         raise ConfigError(f'{path}: model: missing or not a mapping')
     model = model_from_parameters(spec, str(path))
     return model, joints_for(model, values.get('joints'), str(path))
+
+
+def _flat(values: Mapping[str, Any], prefix: str = '') -> dict[str, Any]:
+    flat: dict[str, Any] = {}
+    for key, value in values.items():
+        if isinstance(value, Mapping):
+            flat.update(_flat(value, f'{prefix}{key}.'))
+        else:
+            flat[f'{prefix}{key}'] = value
+    return flat
+
+
+def _units(cls: type[ParamsBase], prefix: str = '') -> dict[str, str]:
+    units: dict[str, str] = {}
+    for row in describe(cls):
+        if row['kind'] == 'nested':
+            units.update(_units(type(row['default']), f'{prefix}{row["name"]}.'))
+        else:
+            units[f'{prefix}{row["name"]}'] = row['unit']
+    return units
+
+
+def non_defaults(params: ParamsBase) -> list[str]:
+    """``name = value unit`` for every parameter that differs from its kind's default."""
+    given, default = _flat(params.to_dict()), _flat(type(params)().to_dict())
+    units = _units(type(params))
+    return [f'{name} = {value:g}{" " + units[name] if units.get(name, "1") != "1" else ""}'
+            if isinstance(value, float) else f'{name} = {value}'
+            for name, value in given.items() if value != default.get(name)]

@@ -96,6 +96,8 @@ class ParamsBase:
                                      f'{", ".join(meta["choices"])}')
             elif meta.get('kind') == 'vector':
                 object.__setattr__(self, fld.name, _check_vector(owner, fld.name, value, meta))
+            elif 'check' in meta:  # field kinds declared elsewhere (e.g. node_params)
+                object.__setattr__(self, fld.name, meta['check'](f'{owner}.{fld.name}', value))
             elif meta.get('kind') == 'nested':
                 object.__setattr__(self, fld.name, _as_nested(owner, fld.name, value, meta))
         self.validate()

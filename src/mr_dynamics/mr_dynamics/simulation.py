@@ -2,9 +2,10 @@
 # SPDX-License-Identifier: Apache-2.0
 """A fixed-step simulation of one robot: held command, timeout, odometry, faults (no ROS).
 
-Sim time is exactly ``step * dt``. The command is held between updates (zero-order hold) and
-applied from the next step; one older than ``command_timeout`` is replaced by zeros. A step
-whose result is not finite is not taken: the simulation stops in a fault until :meth:`reset`.
+Sim time is exactly ``anchor + step * dt`` in integer nanoseconds. The command is held between
+updates (zero-order hold) and applied from the next step; once older than ``command_timeout``
+the watchdog brakes or coasts. A step whose result is not finite, or whose speed is beyond the
+physical bound, is not kept: the simulation stops in a fault until :meth:`reset`.
 """
 
 from __future__ import annotations
@@ -17,21 +18,46 @@ import numpy as np
 from . import integrators
 from .models.base import FloatArray, Model, wrap_angle
 from .odometry import EncoderOdometry
+from .wheel_servo import DEFAULT_TIME_CONSTANT, WheelServo
 
 
 class CommandError(ValueError):
     """A rejected command; the message names the field and the value."""
 
 
+TIMEOUT_BEHAVIORS = ('brake', 'coast')
+
+
 class Simulation:
-    """State, clock and command of one simulated robot."""
+    """State, clock and command of one simulated robot.
+
+    Once the held command is older than ``command_timeout`` the watchdog acts as a motor
+    driver's does: ``timeout_behavior='brake'`` stops the wheels within the input limits
+    (:meth:`WheelServo.brake`; kinds without an actuator get zero input), ``'coast'`` applies
+    zero input. Velocity commands go through a PI :class:`WheelServo` whose gains follow from
+    ``velocity_servo_time_constant`` (or a fixed ``velocity_servo_gain``; 0 refuses them).
+    ``speed_limit`` bounds the body twist components [m/s, rad/s]: a state beyond it is a fault,
+    as a non-finite one is.
+    """
 
     def __init__(self, model: Model, joint_names: Sequence[str], dt: float, method: str = 'rk4',
                  command_timeout: float = 0.5,
                  initial_pose: tuple[float, float, float] = (0.0, 0.0, 0.0),
-                 velocity_servo_gain: float = 0.0, odometry_every: int = 1) -> None:
+                 velocity_servo_gain: float | None = None, odometry_every: int = 1,
+                 timeout_behavior: str = 'brake',
+                 velocity_servo_time_constant: float = DEFAULT_TIME_CONSTANT,
+                 speed_limit: float = math.inf) -> None:
         if not (dt > 0.0 and math.isfinite(dt)):
             raise ValueError(f'dt = {dt!r}: must be a finite number > 0 [s]')
+        if timeout_behavior not in TIMEOUT_BEHAVIORS:
+            raise ValueError(f'timeout_behavior = {timeout_behavior!r}: must be one of '
+                             f'{", ".join(TIMEOUT_BEHAVIORS)}')
+        if not all(math.isfinite(v) for v in initial_pose) or len(initial_pose) != 3:
+            raise ValueError(f'initial_pose = {list(initial_pose)!r}: need 3 finite numbers '
+                             '[x m, y m, yaw rad]')
+        if velocity_servo_gain is not None and not (velocity_servo_gain >= 0.0
+                                                    and math.isfinite(velocity_servo_gain)):
+            raise ValueError(f'velocity_servo_gain = {velocity_servo_gain!r}: must be >= 0')
         self.model = model
         self.joint_names = tuple(joint_names)
         self.dt = dt
@@ -39,19 +65,21 @@ class Simulation:
         self.method = method
         self._advance = integrators.list_stepper(model, method)
         self.command_timeout_ns = int(round(command_timeout * 1e9))
+        self.timeout_behavior = timeout_behavior
+        self.speed_limit = speed_limit
         self.initial_state = model.with_pose(model.default_state(), *initial_pose)
         self._wrapped = model.wrapped_indices
         self._x_array: FloatArray | None = None
         self.low, self.high = model.input_limits()
         self.zero_input = np.zeros(len(model.input_names))
         self.saturated_count = 0
-        if not (velocity_servo_gain >= 0.0 and math.isfinite(velocity_servo_gain)):
-            raise ValueError(f'velocity_servo_gain = {velocity_servo_gain!r}: must be >= 0')
-        self.velocity_servo_gain = velocity_servo_gain
+        self.servo = WheelServo(model, velocity_servo_time_constant,
+                                velocity_servo_gain or None)
+        self.velocity_commands = self.servo.full and velocity_servo_gain != 0.0
         #: Steps between encoder-odometry updates (a robot's odometry runs at its control rate).
         self.odometry_every = max(1, int(odometry_every))
-        self._feedforward = self._velocity_feedforward()
         self.fault = ''
+        self.start_ns = 0
         self.odometry = EncoderOdometry(model, model.wheel_positions(self.initial_state),
                                         initial_pose)
         self.reset(reset_time=True)
@@ -71,17 +99,24 @@ class Simulation:
 
     @property
     def time_ns(self) -> int:
-        """Sim time [ns] = step × dt."""
-        return self.step_count * self.dt_ns
+        """Sim time [ns]: the anchor time plus steps × dt (steps counted since the anchor)."""
+        return self.start_ns + self.step_count * self.dt_ns
+
+    def anchor(self, time_ns: int) -> None:
+        """Restart the timeline at ``time_ns`` (step count 0), keeping the state; the held
+        command is dropped, since its stamp belongs to the old timeline."""
+        self.start_ns, self.step_count = int(time_ns), 0
+        self.command_time_ns = None
 
     def reset(self, reset_time: bool = False) -> None:
         """Back to the initial state; the held command and any fault are cleared."""
         self.x = self.initial_state.copy()
         if reset_time:
-            self.step_count = 0
+            self.anchor(0)
         self.command = self.zero_input.copy()
         self.command_time_ns: int | None = None
         self.velocity_target: FloatArray | None = None
+        self.servo.reset()
         self.fault = ''
         self.odometry.reset(self.model.wheel_positions(self.x), self.model.pose(self.x))
 
@@ -91,39 +126,29 @@ class Simulation:
         self.x = self.model.zero_velocity(x) if zero_velocity else x
         self.odometry.reset(self.model.wheel_positions(self.x), (px, py, yaw))
 
+    @property
+    def command_stale(self) -> bool:
+        """Whether no command is held, or the held one is older than ``command_timeout``."""
+        return self.command_time_ns is None or \
+            self.time_ns - self.command_time_ns > self.command_timeout_ns
+
     def applied_input(self) -> FloatArray:
-        """The input the next step applies: the held command, or zeros once it is stale."""
-        if self.command_time_ns is None or \
-                self.time_ns - self.command_time_ns > self.command_timeout_ns:
+        """The input the next step applies: the held command, or the watchdog's once stale."""
+        if self.command_stale:
+            if self.timeout_behavior == 'brake' and self.servo.inputs:
+                return self.servo.brake(self.x)
             return self.zero_input
         if self.velocity_target is not None:
-            return self._servo(self.velocity_target)
+            return self.servo.command(self.x, self.velocity_target)
         return self.command
 
-    # --- velocity servo ---------------------------------------------------------------------
-    @property
-    def accepts_velocity(self) -> bool:
-        """Whether wheel velocity commands are taken (a servo gain is set, inputs drive wheels)."""
-        return self.velocity_servo_gain > 0.0 and \
-            len(self.model.input_names) == len(self.model.wheel_joint_names) and \
-            hasattr(self.model, 'actuator') and getattr(self.model, 'steering_input', None) is None
-
-    def _velocity_feedforward(self) -> float:
-        """Input per rad/s that holds a wheel speed unloaded: the back-EMF for DC motors."""
-        motor = getattr(self.model, 'actuator', None)
-        return getattr(motor, '_emf', 0.0) if getattr(motor, 'kind', '') == 'dc_motor' else 0.0
-
-    def _servo(self, target: FloatArray) -> FloatArray:
-        """Wheel speed loop of a motor drive: u = K (ω* - ω) + k_ff ω*, saturated."""
-        speeds = self.model.wheel_speeds(self.x)
-        u = self.velocity_servo_gain * (target - speeds) + self._feedforward * target
-        return np.clip(u, self.low, self.high)
-
     def hold_velocity(self, target: FloatArray) -> None:
-        """Servo the wheels to ``target`` [rad/s] from now (needs :attr:`accepts_velocity`)."""
-        if not self.accepts_velocity:
-            raise CommandError('velocity command: this robot has no velocity servo (set '
-                               'velocity_servo_gain > 0 on a wheeled model)')
+        """Servo the wheels to ``target`` [rad/s] from now (needs :attr:`velocity_commands`)."""
+        if not self.velocity_commands:
+            raise CommandError(f'velocity command: {self.model.kind} takes none (it needs one '
+                               'actuated input per wheel joint, and velocity_servo_gain != 0)')
+        if self.velocity_target is None:
+            self.servo.reset()
         self.velocity_target = np.array(target, dtype=float)
         self.command_time_ns = self.time_ns
 
@@ -131,7 +156,10 @@ class Simulation:
         """Advance one step; False (and ``fault`` set) if the result is not finite."""
         if self.fault:
             return False
-        x = self._advance(self._state, self.applied_input().tolist(), self.dt)
+        u = self.applied_input()
+        if self.velocity_target is not None and not self.command_stale:
+            self.servo.integrate(self.x, self.velocity_target, self.dt)
+        x = self._advance(self._state, u.tolist(), self.dt)
         if not math.isfinite(sum(x)):  # any nan or inf makes the sum non-finite
             bad = [n for n, v in zip(self.model.state_names, x) if not math.isfinite(v)]
             self.fault = (f'state became non-finite at step {self.step_count + 1} '
@@ -144,7 +172,16 @@ class Simulation:
         if self.step_count % self.odometry_every == 0:
             self.odometry.update(self.model.wheel_positions(self.x),
                                  self.odometry_every * self.dt)
+            self._check_speed()
         return True
+
+    def _check_speed(self) -> None:
+        """Fault when a twist component exceeds ``speed_limit`` (a diverging integration)."""
+        twist = self.model.body_twist(self.x, self.applied_input())
+        if max(abs(v) for v in twist) > self.speed_limit:
+            self.fault = (f'body twist {[round(v, 3) for v in twist]} beyond the physical '
+                          f'bound {self.speed_limit:g} at t = {self.time_ns / 1e9:.3f} s '
+                          '(integration diverging: reduce dt)')
 
     # --- commands ---------------------------------------------------------------------------
     def command_names(self) -> tuple[str, ...]:

@@ -73,6 +73,8 @@ class Model(Generic[P]):
     steering_input: ClassVar[int | None] = None
     #: One input per wheel joint, each driving that wheel through the actuator.
     inputs_drive_wheels: ClassVar[bool] = False
+    #: The robot stays on the ground plane (z = 0, no roll or pitch); kinds that lean do not.
+    planar: ClassVar[bool] = True
 
     state_names: tuple[str, ...]
     input_names: tuple[str, ...]

@@ -5,6 +5,7 @@
 from __future__ import annotations
 
 import gc
+import math
 import os
 import sys
 import threading
@@ -12,11 +13,13 @@ import time
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import Vector3
 from mr_dynamics_msgs.msg import RobotState, WheelCommand
 from mr_dynamics_msgs.srv import Reset, SetPose, Step
 from nav_msgs.msg import Odometry
 import numpy as np
+import rclpy
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -25,30 +28,38 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool
 from tf2_msgs.msg import TFMessage
 
-from .. import config, integrators
+from .. import config, pacing, snapshot, stability
 from ..models.base import yaw_quaternion
 from ..ros import conversions as conv
-from ..ros.params import declare, model_from_node
+from ..node_params import SimulatorParams
+from ..ros.params import model_from_node, node_parameters
 from ..ros.runner import run
 from ..simulation import CommandError, Simulation
+from ..throttle import Throttle
 
-MODES = ('realtime', 'fast', 'lockstep')
 TF_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+CLOCK_IN_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
 
 
 class SimulatorNode(Node):
     """Fixed-step dynamics of one robot, with odometry, joint states, TF, clock and services."""
 
-    def __init__(self, args: list[str] | None = None) -> None:
-        super().__init__('simulator', automatically_declare_parameters_from_overrides=True)
+    def __init__(self, args: list[str] | None = None, **node_options: Any) -> None:
+        """``node_options`` go to rclpy's Node (e.g. ``context``, ``parameter_overrides``)."""
+        super().__init__('simulator', automatically_declare_parameters_from_overrides=True,
+                         **node_options)
         self._lock = threading.RLock()
-        self._last_warned: dict[str, float] = {}
+        self._throttle = Throttle(1.0)
         self._fault_logged = False
         self._stop = threading.Event()
         self._wake = threading.Event()
+        self._clock_in_ns: int | None = None  # latest /clock received (following mode)
+        self._stepping = False
+        self._interrupt_steps = False
+        self._graph_problem = ''
         self._read_parameters(args)
         self._counters = {'rejected_commands': 0, 'saturated_values': 0, 'step_overruns': 0,
-                          'steps': 0}
+                          'steps': 0, 'clock_reanchors': 0}
         self._make_interfaces()
         self._rtf_window = (time.perf_counter(), 0)
         self._measured_rtf = 0.0
@@ -56,62 +67,36 @@ class SimulatorNode(Node):
 
     # --- set-up ---------------------------------------------------------------------------
     def _read_parameters(self, args: list[str] | None) -> None:
-        model, joints, _ = model_from_node(self, args)
-        p = {
-            'dt': declare(self, 'dt', 0.001, 'integration step [s]'),
-            'integrator': declare(self, 'integrator', 'rk4', 'integration method: euler | rk4'),
-            'mode': declare(self, 'mode', 'realtime', 'realtime | fast | lockstep (paused, '
-                            'advanced by the step service)'),
-            'rtf': declare(self, 'real_time_factor', 1.0, 'sim seconds per wall second '
-                           '(realtime mode)'),
-            'timeout': declare(self, 'command_timeout', 0.5, 'commands older than this (sim '
-                               'time) are dropped: zero torque / voltage [s]'),
-            'rate': declare(self, 'publish_rate', 100.0, 'odom, joint_states, TF and state '
-                            'rate [Hz of sim time]'),
-            'clock_rate': declare(self, 'clock_publish_rate', 1000.0, '/clock rate [Hz of sim '
-                                  'time]'),
-            'initial_pose': declare(self, 'initial_pose', [0.0, 0.0, 0.0], 'x [m], y [m], '
-                                    'yaw [rad] in the world frame'),
-        }
-        self._check(p['mode'] in MODES, f'mode = {p["mode"]!r}: must be one of '
-                    f'{", ".join(MODES)}')
-        self._check(p['rtf'] > 0.0, f'real_time_factor = {p["rtf"]!r}: must be > 0')
-        self._check(p['rate'] > 0.0 and p['clock_rate'] > 0.0,
-                    'publish_rate and clock_publish_rate must be > 0 [Hz]')
-        self._check(p['timeout'] > 0.0, f'command_timeout = {p["timeout"]!r}: must be > 0 [s]')
-        self._check(len(p['initial_pose']) == 3, f'initial_pose = {list(p["initial_pose"])!r}: '
-                    'need [x, y, yaw]')
-        integrators.stepper(p['integrator'])
-        servo = declare(self, 'velocity_servo_gain', 0.0, 'wheel velocity servo gain for '
-                        'velocity joint commands [input unit per rad/s]; 0: velocity commands '
-                        'are rejected')
-        self.publish_every = max(1, int(round(1.0 / (p['rate'] * p['dt']))))
-        self.sim = Simulation(model, joints, p['dt'], p['integrator'], p['timeout'],
-                              tuple(float(v) for v in p['initial_pose']), servo,
-                              odometry_every=self.publish_every)
-        self.mode, self.rtf = p['mode'], p['rtf']
+        p = self.params = node_parameters(self, SimulatorParams, args)
+        model, joints, self.robot_source = model_from_node(self, args, p.robot_file, p.joints)
+        self._check_dt(model, p.dt, p.integrator, p.unstable_dt)
+        self.publish_every = max(1, int(round(1.0 / (p.publish_rate * p.dt))))
+        self.sim = Simulation(model, joints, p.dt, p.integrator, p.command_timeout,
+                              tuple(p.initial_pose),
+                              (p.velocity_servo_gain or None) if p.velocity_commands else 0.0,
+                              odometry_every=self.publish_every,
+                              timeout_behavior=p.timeout_behavior,
+                              velocity_servo_time_constant=p.velocity_servo_time_constant,
+                              speed_limit=stability.speed_bound(model))
+        self.mode, self.rtf = p.mode, p.real_time_factor
         self.paused = self.mode == 'lockstep'
-        self.clock_every = max(1, int(round(1.0 / (p['clock_rate'] * p['dt']))))
-        prefix = declare(self, 'tf_frame_prefix', '', 'prefix of the odom and base frames '
-                         '(multi-robot), e.g. robot1/')
-        self.odom_frame = prefix + declare(self, 'odom_frame_id', 'odom', 'odometry frame')
-        self.base_frame = prefix + declare(self, 'base_frame_id', 'base_link', 'robot frame')
-        self.world_frame = declare(self, 'world_frame_id', 'world', 'ground-truth frame')
-        self.publish_tf = declare(self, 'enable_odom_tf', True, 'broadcast odom -> base on /tf')
-        self.publish_clock = declare(self, 'publish_clock', True, 'publish /clock (one '
-                                     'simulator per ROS graph should)')
-        self.loop_priority = int(declare(self, 'loop_priority', 0, 'SCHED_FIFO priority of '
-                                         'the realtime loop thread (1-99; needs CAP_SYS_NICE); '
-                                         '0: normal scheduling'))
-        self.pose_cov = self._diagonal('pose_covariance_diagonal', 1e-3)
-        self.twist_cov = self._diagonal('twist_covariance_diagonal', 1e-3)
+        self.clock_every = max(1, int(round(1.0 / (p.clock_publish_rate * p.dt))))
+        self.odom_frame = p.tf_frame_prefix + p.odom_frame_id
+        self.base_frame = p.tf_frame_prefix + p.base_frame_id
+        self.world_frame = p.world_frame_id
+        self.publish_tf = p.enable_odom_tf
+        self.publish_clock = p.publish_clock
+        self.following = not p.publish_clock and self.mode != 'lockstep'
 
-    def _diagonal(self, name: str, default: float) -> list[float]:
-        values = declare(self, name, [default] * 6, 'covariance diagonal (x, y, z, rotX, rotY, '
-                         'rotZ)')
-        self._check(len(values) == 6 and all(v >= 0.0 for v in values),
-                    f'{name} = {list(values)!r}: need 6 values >= 0')
-        return [float(v) for v in values]
+    def _check_dt(self, model: Any, dt: float, method: str, policy: str) -> None:
+        """Refuse (or warn about) a step beyond the integrator's stability limit."""
+        limit = stability.max_stable_dt(model, method)
+        if dt <= limit:
+            return
+        message = (f'dt = {dt:g}: beyond the {method} stability limit {limit:.3g} s of this '
+                   f'{model.kind} (the integration would diverge); use dt <= {limit:.3g}')
+        self._check(policy == 'warn', message + ' or set unstable_dt:=warn')
+        self.get_logger().warn(message)
 
     @staticmethod
     def _check(ok: bool, message: str) -> None:
@@ -119,8 +104,10 @@ class SimulatorNode(Node):
             raise config.ConfigError(message)
 
     def _make_interfaces(self) -> None:
-        self._odom_msg = conv.odometry_message(self.odom_frame, self.base_frame, self.pose_cov,
-                                               self.twist_cov)
+        p = self.params
+        self._odom_msg = conv.odometry_message(self.odom_frame, self.base_frame,
+                                               p.pose_covariance_diagonal,
+                                               p.twist_covariance_diagonal)
         self._truth_msg = conv.odometry_message(self.world_frame, self.base_frame, [0.0] * 6,
                                                 [0.0] * 6)
         self._tf_msg = TFMessage(transforms=[conv.transform_from_odometry(self._odom_msg)])
@@ -131,23 +118,41 @@ class SimulatorNode(Node):
         self._pub_tf = self.create_publisher(TFMessage, '/tf', TF_QOS)
         self._pub_state = self.create_publisher(RobotState, 'robot_state', 10)
         self._pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        hw_topic = declare(self, 'hardware_joint_states_topic', '/robot_joint_states',
-                           'JointStateTopicSystem state topic (sensor-data QoS); empty: off')
+        hw_topic = p.hardware_joint_states_topic
         self._pub_hw = (self.create_publisher(JointState, hw_topic, qos_profile_sensor_data)
                         if hw_topic else None)
         self.create_subscription(WheelCommand, 'wheel_commands', self._on_wheel_command, 10)
-        cmd_topic = declare(self, 'joint_commands_topic', '/robot_joint_commands',
-                            'JointStateTopicSystem command topic (effort by joint name)')
-        self.create_subscription(JointState, cmd_topic, self._on_joint_command, 10)
+        self.create_subscription(JointState, p.joint_commands_topic, self._on_joint_command, 10)
         self.create_subscription(Float64MultiArray, 'commands', self._on_array_command, 10)
-        self.create_service(Reset, 'reset', self._on_reset)
-        self.create_service(SetPose, 'set_pose', self._on_set_pose)
-        self.create_service(SetBool, 'pause', self._on_pause)
-        self.create_service(Step, 'step', self._on_step)
+        if self.following:
+            self.create_subscription(Clock, '/clock', self._on_clock, CLOCK_IN_QOS)
+        self._make_services()
         self._diag_timer = self.create_timer(1.0, self._publish_diagnostics)
 
+    def _make_services(self) -> None:
+        """Services on a node of their own, spun by a multi-threaded executor in its own
+        thread: a long ``step`` call then never blocks commands, diagnostics, ``pause`` or
+        shutdown (the main executor, rclpy's EventsExecutor, runs callbacks to completion)."""
+        self._service_node = rclpy.create_node(
+            f'{self.get_name()}_services', namespace=self.get_namespace(),
+            context=self.context, use_global_arguments=False)
+        group = ReentrantCallbackGroup()
+        for srv_type, name, callback in ((Reset, 'reset', self._on_reset),
+                                         (SetPose, 'set_pose', self._on_set_pose),
+                                         (SetBool, 'pause', self._on_pause),
+                                         (Step, 'step', self._on_step)):
+            self._service_node.create_service(srv_type, name, callback, callback_group=group)
+        self._service_executor = MultiThreadedExecutor(num_threads=2, context=self.context)
+        self._service_executor.add_node(self._service_node)
+        self._service_thread = threading.Thread(target=self._spin_services, name='services',
+                                                daemon=True)
+
+    def _spin_services(self) -> None:
+        while not self._stop.is_set() and self.context.ok():
+            self._service_executor.spin_once(timeout_sec=0.1)
+
     def start(self) -> None:
-        """Start the simulation loop thread.
+        """Start the simulation loop thread and the services.
 
         A short GIL switch interval lets the loop thread take the interpreter back promptly
         after each sleep, and freezing the start-up objects keeps garbage collection short.
@@ -155,26 +160,32 @@ class SimulatorNode(Node):
         sys.setswitchinterval(2e-4)
         gc.freeze()
         m = self.sim.model
+        inputs = ', '.join(f'{name} [{unit}]' for name, unit in zip(m.input_names,
+                                                                     m.input_units))
+        changed = ', '.join(config.non_defaults(m.params)) or 'none'
         self.get_logger().info(
-            f'{m.kind} ({m.actuator.kind if hasattr(m, "actuator") else "no actuator"}), inputs '
-            f'{", ".join(m.input_names)} [{m.input_unit}], dt = {self.sim.dt * 1e3:g} ms '
+            f'{m.kind} from {self.robot_source}; parameters that differ from the {m.kind} '
+            f'defaults: {changed}; inputs {inputs}; dt = {self.sim.dt * 1e3:g} ms '
             f'{self.sim.method}, mode {self.mode}'
-            + (f' x{self.rtf:g}' if self.mode == 'realtime' else ''))
+            + (f' x{self.rtf:g}' if self.mode == 'realtime' else '')
+            + ('; following /clock' if self.following else ''))
         self._thread.start()
+        self._service_thread.start()
 
     def stop(self) -> None:
-        """Stop and join the loop thread."""
+        """Stop and join the loop and service threads."""
         self._stop.set()
         self._wake.set()
-        if self._thread.is_alive():
-            self._thread.join(timeout=2.0)
+        for thread in (self._thread, self._service_thread):
+            if thread.is_alive():
+                thread.join(timeout=2.0)
+        self._service_executor.shutdown()
+        self._service_node.destroy_node()
 
     # --- commands -------------------------------------------------------------------------
     def _warn_throttled(self, message: str) -> None:
-        """Log ``message`` at most once per second per kind (the text before ' = ')."""
-        key, now = message.split(' = ')[0], time.monotonic()
-        if now - self._last_warned.get(key, -1e9) >= 1.0:
-            self._last_warned[key] = now
+        """Log ``message`` at most once per second per field (the text before ' = ')."""
+        if self._throttle.allow(message):
             self.get_logger().warn(message)
 
     def _reject(self, message: str) -> None:
@@ -198,8 +209,8 @@ class SimulatorNode(Node):
             self._warn_throttled(f'{source}: {clipped} value(s) saturated at the actuator limits')
 
     def _input_mode(self) -> int:
-        kind = getattr(getattr(self.sim.model, 'actuator', None), 'kind', 'torque')
-        return WheelCommand.VOLTAGE if kind == 'dc_motor' else WheelCommand.EFFORT
+        return WheelCommand.VOLTAGE if self.sim.model.actuator_kind == 'dc_motor' \
+            else WheelCommand.EFFORT
 
     def _on_wheel_command(self, msg: WheelCommand) -> None:
         expected = self._input_mode()
@@ -212,7 +223,7 @@ class SimulatorNode(Node):
                      conv.time_to_ns(msg.header.stamp))
 
     def _on_joint_command(self, msg: JointState) -> None:
-        if msg.velocity and self.sim.accepts_velocity:
+        if msg.velocity and self.sim.velocity_commands:
             with self._lock:
                 try:
                     base = self.sim.velocity_target
@@ -225,21 +236,26 @@ class SimulatorNode(Node):
             return
         if not msg.effort:
             self._reject('joint command: no effort values' + (
-                '' if self.sim.accepts_velocity else
-                ' (velocity commands need velocity_servo_gain > 0)'))
+                '' if self.sim.velocity_commands else
+                f' (this {self.sim.model.kind} takes no velocity commands)'))
             return
         self._accept(msg.effort, msg.name, 'joint_command.effort')
 
     def _on_array_command(self, msg: Float64MultiArray) -> None:
         self._accept(msg.data, (), 'commands.data')
 
+    def _on_clock(self, msg: Clock) -> None:
+        self._clock_in_ns = conv.time_to_ns(msg.clock)
+        self._wake.set()
+
     # --- services -------------------------------------------------------------------------
     def _on_reset(self, request: Reset.Request, response: Reset.Response) -> Reset.Response:
         with self._lock:
-            self.sim.reset(reset_time=request.reset_time)
+            self.sim.reset(reset_time=request.reset_time and not self.following)
             self._publish_outputs(force=True)
             response.state = self._robot_state()
-        response.success, response.message = True, 'reset to the initial state'
+        response.success, response.message = True, 'reset to the initial state' + (
+            ' (time kept: it follows /clock)' if request.reset_time and self.following else '')
         return response
 
     def _on_set_pose(self, request: SetPose.Request,
@@ -248,9 +264,15 @@ class SimulatorNode(Node):
         p = request.pose.position
         norm = (q.x ** 2 + q.y ** 2 + q.z ** 2 + q.w ** 2) ** 0.5
         values = [p.x, p.y, p.z, q.x, q.y, q.z, q.w]
+        roll, pitch = conv.roll_pitch_from_quaternion(q) if norm > 0.0 else (0.0, 0.0)
         if not all(np.isfinite(values)) or norm < 1e-9:
             response.success, response.message = False, (
                 f'set_pose: pose {values} must be finite with a non-zero quaternion')
+            return response
+        if self.sim.model.planar and (abs(p.z) > 1e-9 or max(abs(roll), abs(pitch)) > 1e-9):
+            response.success, response.message = False, (
+                f'set_pose: position.z = {p.z:g}, roll = {roll:g}, pitch = {pitch:g}: must be 0 '
+                f'for the planar {self.sim.model.kind}')
             return response
         with self._lock:
             self.sim.teleport(p.x, p.y, conv.yaw_from_quaternion(q), request.zero_velocity)
@@ -261,26 +283,44 @@ class SimulatorNode(Node):
 
     def _on_pause(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
         with self._lock:
+            self._interrupt_steps = self._stepping
             self.paused = bool(request.data)
-            self._rtf_window = (time.perf_counter(), self.sim.step_count)
+            self._rtf_window = (time.perf_counter(), self._counters['steps'])
         self._wake.set()
         response.success, response.message = True, 'paused' if self.paused else 'running'
         return response
 
     def _on_step(self, request: Step.Request, response: Step.Response) -> Step.Response:
         with self._lock:
-            if not self.paused:
-                response.success, response.message = False, 'step: pause the simulator first'
-            else:
-                for _ in range(request.steps):
-                    if not self._advance():
-                        break
-                response.success = not self.sim.fault
-                response.message = self.sim.fault or f'advanced {request.steps} steps'
+            error = pacing.step_request_error(request.steps, self.paused, self._stepping)
+            self._stepping = self._stepping or not error
+            self._interrupt_steps = False
+        done = 0 if error else self._step_in_chunks(request.steps)
+        with self._lock:
+            if not error:
+                self._stepping = False
+                error = self.sim.fault or ('' if done == request.steps else (
+                    f'step: interrupted after {done} of {request.steps} steps'))
+            response.success = not error
+            response.message = error or f'advanced {request.steps} steps'
             response.step = self.sim.step_count
-            response.sim_time = conv.sim_time(self.sim.step_count, self.sim.dt_ns)
+            response.sim_time = conv.stamp(self.sim.time_ns)
             response.state = self._robot_state()
         return response
+
+    def _step_in_chunks(self, steps: int) -> int:
+        """Advance up to ``steps``, releasing the lock every STEP_CHUNK steps so that other
+        callbacks run; stops on a fault, on shutdown or when ``pause`` is called."""
+        done = 0
+        while done < steps:
+            with self._lock:
+                if self._interrupt_steps or self._stop.is_set():
+                    break
+                for _ in range(min(pacing.STEP_CHUNK, steps - done)):
+                    if not self._advance():
+                        return done
+                    done += 1
+        return done
 
     # --- loop -----------------------------------------------------------------------------
     def _advance(self) -> bool:
@@ -297,61 +337,79 @@ class SimulatorNode(Node):
 
     def _raise_priority(self) -> None:
         """Run this (the loop) thread under SCHED_FIFO if asked, for prompt wake-ups."""
-        if self.loop_priority <= 0:
+        priority = self.params.loop_priority
+        if priority <= 0:
             return
         try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.loop_priority))
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
         except (OSError, AttributeError) as err:
-            self.get_logger().warn(f'loop_priority = {self.loop_priority}: not applied ({err})')
+            self.get_logger().warn(f'loop_priority = {priority}: not applied ({err})')
 
     def _run(self) -> None:
         self._raise_priority()
+        if self.following:
+            self.get_logger().info('publish_clock is false: waiting for /clock and following it')
         while not self._stop.is_set():
             if self.paused or self.sim.fault:
                 self._wake.wait(0.05)
                 self._wake.clear()
-                continue
-            if self.mode == 'fast':
+            elif self.following:
+                self._follow_clock()
+            elif self.mode == 'fast':
                 with self._lock:
                     for _ in range(self.publish_every):
                         if self.paused or not self._advance():
                             break
                 time.sleep(0)
-                continue
-            self._run_realtime()
+            else:
+                self._run_realtime()
+
+    def _follow_clock(self) -> None:
+        """Step up to the latest /clock received (never past it); wait when none comes."""
+        self._wake.wait(0.1)
+        self._wake.clear()
+        clock_ns = self._clock_in_ns
+        if clock_ns is None:
+            return
+        with self._lock:
+            started = self.sim.time_ns if self._counters['clock_reanchors'] else None
+            plan = pacing.follow(clock_ns, started, self.sim.dt_ns, max_lag_ns=1_000_000_000)
+            if plan.anchor_ns is not None:
+                self._counters['clock_reanchors'] += 1
+                self.sim.anchor(plan.anchor_ns)
+                self.get_logger().info(f'timeline set to /clock {plan.anchor_ns / 1e9:.3f} s '
+                                       f'({plan.reason})')
+            for _ in range(plan.steps):
+                if self.paused or not self._advance():
+                    break
 
     def _run_realtime(self) -> None:
         """Step on absolute wall deadlines t0 + k·dt/rtf (no drift) until paused or stopped."""
-        period = self.sim.dt / self.rtf
-        start, k = time.perf_counter(), 0
+        pacer = pacing.RealtimePacer(self.sim.dt / self.rtf, time.perf_counter())
         while not (self._stop.is_set() or self.paused or self.sim.fault):
-            k += 1
-            deadline = start + k * period
+            deadline = pacer.next_deadline()
             with self._lock:
                 if self.paused:
                     break
                 self._advance()
-            now = time.perf_counter()
-            if now > deadline + period:
-                self._counters['step_overruns'] += 1
-                if now > deadline + 100 * period:  # far behind (e.g. suspended): re-anchor
-                    start, k = now, 0
-                continue
-            if deadline > now:
-                time.sleep(deadline - now)
+            overruns = pacer.overruns
+            pause = pacer.sleep_after(deadline, time.perf_counter())
+            self._counters['step_overruns'] += pacer.overruns - overruns
+            if pause > 0.0:
+                time.sleep(pause)
 
     # --- outputs --------------------------------------------------------------------------
     def _publish_outputs(self, force: bool = False) -> None:
         """Publish what falls due at this step; messages nobody subscribes to are not built."""
-        step = self.sim.step_count
+        sim = self.sim
+        step = sim.step_count
+        stamp = conv.stamp(sim.time_ns)
         if self.publish_clock and (force or step % self.clock_every == 0):
-            self._pub_clock.publish(Clock(clock=conv.sim_time(step, self.sim.dt_ns)))
+            self._pub_clock.publish(Clock(clock=stamp))
         if not force and step % self.publish_every:
             return
-        sim, model = self.sim, self.sim.model
-        stamp = conv.sim_time(step, sim.dt_ns)
+        model = sim.model
         u = sim.applied_input()
-        wheel_speeds = model.wheel_speeds(sim.x, u)
         if self._listened(self._pub_odom) or self.publish_tf:
             px, py, yaw = sim.odometry.pose()
             vx, vy, wz = sim.odometry.twist
@@ -364,12 +422,14 @@ class SimulatorNode(Node):
         hardware = self._pub_hw is not None and self._listened(self._pub_hw)
         if hardware or self._listened(self._pub_joints):
             joints = conv.joint_state(stamp, sim.joint_names, model.wheel_positions(sim.x),
-                                      wheel_speeds, self._efforts(u))
+                                      model.wheel_speeds(sim.x, u),
+                                      snapshot.wheel_efforts(sim, u))
             self._pub_joints.publish(joints)
             if hardware:
                 self._pub_hw.publish(joints)
         if self._listened(self._pub_truth):
-            self._pub_truth.publish(self._ground_truth(stamp, u))
+            self._pub_truth.publish(conv.fill_odometry(
+                self._truth_msg, stamp, *model.pose3d(sim.x), *model.body_twist3d(sim.x, u)))
         if self._listened(self._pub_state):
             self._pub_state.publish(self._robot_state())
 
@@ -377,68 +437,47 @@ class SimulatorNode(Node):
     def _listened(publisher: Any) -> bool:
         return publisher.get_subscription_count() > 0
 
-    def _efforts(self, u: np.ndarray) -> np.ndarray:
-        torques = self.sim.model.wheel_torques(self.sim.x, u)
-        return torques if torques.size else np.zeros(len(self.sim.joint_names))
-
-    def _ground_truth(self, stamp: Any, u: np.ndarray) -> Odometry:
-        model, x = self.sim.model, self.sim.x
-        return conv.fill_odometry(self._truth_msg, stamp, *model.pose3d(x),
-                                  *model.body_twist3d(x, u))
-
     def _robot_state(self) -> RobotState:
-        sim, model = self.sim, self.sim.model
-        x, u = sim.x, sim.applied_input()
-        msg = RobotState()
-        msg.header.stamp = conv.sim_time(sim.step_count, sim.dt_ns)
-        msg.header.frame_id = self.world_frame
-        msg.child_frame_id = self.base_frame
-        msg.model_kind = model.kind
-        msg.step = sim.step_count
-        conv.set_pose(msg.pose, *model.pose3d(x))
-        conv.set_twist(msg.twist, *model.body_twist3d(x, u))
-        if np.all(np.isfinite(x)):
-            dx = model.f(x, u)
-            twist_rate = model.body_twist(dx, None) if 'v' in model.state_names else (0, 0, 0)
-            msg.accel.linear.x, msg.accel.linear.y = float(twist_rate[0]), float(twist_rate[1])
-            msg.accel.angular.z = float(twist_rate[2])
-            msg.kinetic_energy = float(model.kinetic_energy(x, u))
-            msg.dissipated_power = float(model.power(x, u)[1])
-        msg.joint_names = list(sim.joint_names)
-        msg.wheel_position = model.wheel_positions(x).tolist()
-        msg.wheel_velocity = model.wheel_speeds(x, u).tolist()
-        msg.wheel_effort = self._efforts(u).tolist()
-        if self._input_mode() == WheelCommand.VOLTAGE:
-            low, high = model.input_limits()
-            msg.motor_voltage = np.clip(u, low, high).tolist()
-            msg.motor_current = model.motor_currents(x, u).tolist()
-        slip = model.wheel_slip(x) if np.all(np.isfinite(x)) else None
-        if slip is not None:
-            msg.slip_ratio, msg.slip_angle = slip[0], slip[1]
-            msg.contact_force = [Vector3(x=fx, y=fy, z=fz) for fx, fy, fz in slip[2]]
-        msg.state_names = list(model.state_names)
-        msg.state = x.tolist()
-        return msg
+        return conv.robot_state(snapshot.take(self.sim), self.world_frame, self.base_frame)
+
+    # --- diagnostics ----------------------------------------------------------------------
+    def _check_graph(self) -> str:
+        """Another /clock publisher, or another node of this name: '' if neither."""
+        problems = []
+        clocks = self.count_publishers('/clock') - (1 if self.publish_clock else 0)
+        if self.publish_clock and clocks > 0:
+            problems.append(f'{clocks} other /clock publisher(s): two simulators publish '
+                            'clocks (set publish_clock:=false on all but one)')
+        me = (self.get_name(), self.get_namespace())
+        if self.get_node_names_and_namespaces().count(me) > 1:
+            problems.append(f'another node is called {self.get_fully_qualified_name()} '
+                            '(two simulators in one namespace?)')
+        problem = '; '.join(problems)
+        if problem and problem != self._graph_problem:
+            self.get_logger().error(problem)
+        self._graph_problem = problem
+        return problem
 
     def _publish_diagnostics(self) -> None:
         now = time.perf_counter()
         with self._lock:
             t0, s0 = self._rtf_window
-            steps = self.sim.step_count - s0
-            self._rtf_window = (now, self.sim.step_count)
+            steps = self._counters['steps'] - s0
+            self._rtf_window = (now, self._counters['steps'])
             fault = self.sim.fault
+        graph = self._check_graph()
         self._measured_rtf = steps * self.sim.dt / max(now - t0, 1e-9)
         status = DiagnosticStatus(name=f'{self.get_fully_qualified_name()}: simulation',
                                   hardware_id=self.sim.model.kind)
-        status.level = DiagnosticStatus.ERROR if fault else (
+        status.level = DiagnosticStatus.ERROR if fault or graph else (
             DiagnosticStatus.WARN if self._counters['rejected_commands'] else DiagnosticStatus.OK)
-        status.message = fault or ('paused' if self.paused else 'running')
+        status.message = fault or graph or ('paused' if self.paused else 'running')
         values = {'real_time_factor': f'{self._measured_rtf:.4f}',
                   'sim_time': f'{self.sim.time_ns / 1e9:.3f}', **{
                       k: str(v) for k, v in self._counters.items()}}
         status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         array = DiagnosticArray(status=[status])
-        array.header.stamp = conv.sim_time(self.sim.step_count, self.sim.dt_ns)
+        array.header.stamp = conv.stamp(self.sim.time_ns)
         self._pub_diag.publish(array)
 
 

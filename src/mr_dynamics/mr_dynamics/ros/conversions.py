@@ -8,15 +8,18 @@ import math
 from typing import Sequence
 
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Pose, Quaternion, TransformStamped, Twist
+from geometry_msgs.msg import Pose, Quaternion, TransformStamped, Twist, Vector3
+from mr_dynamics_msgs.msg import RobotState
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 
+from ..snapshot import RobotSnapshot
 
-def sim_time(step: int, dt_ns: int) -> Time:
-    """builtin_interfaces/Time of ``step`` steps of ``dt_ns`` nanoseconds."""
-    total = step * dt_ns
-    return Time(sec=total // 1_000_000_000, nanosec=total % 1_000_000_000)
+
+def stamp(time_ns: int) -> Time:
+    """builtin_interfaces/Time of ``time_ns`` nanoseconds (>= 0)."""
+    sec, nanosec = divmod(int(time_ns), 1_000_000_000)
+    return Time(sec=sec, nanosec=nanosec)
 
 
 def time_to_ns(stamp: Time) -> int:
@@ -96,3 +99,40 @@ def joint_state(stamp: Time, names: Sequence[str], position: Sequence[float],
 def yaw_from_quaternion(q: Quaternion) -> float:
     """Yaw [rad] of a quaternion (ZYX convention)."""
     return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def roll_pitch_from_quaternion(q: Quaternion) -> tuple[float, float]:
+    """Roll and pitch [rad] of a quaternion (ZYX convention), for any norm > 0."""
+    norm = math.sqrt(q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w)
+    x, y, z, w = q.x / norm, q.y / norm, q.z / norm, q.w / norm
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
+    return roll, pitch
+
+
+def robot_state(snap: RobotSnapshot, world_frame: str, base_frame: str) -> RobotState:
+    """mr_dynamics_msgs/RobotState of a snapshot: pose in ``world_frame``, twist in
+    ``base_frame``."""
+    msg = RobotState()
+    msg.header.stamp = stamp(snap.time_ns)
+    msg.header.frame_id = world_frame
+    msg.child_frame_id = base_frame
+    msg.model_kind = snap.kind
+    msg.step = snap.step
+    set_pose(msg.pose, snap.position, snap.orientation)
+    set_twist(msg.twist, snap.linear_velocity, snap.angular_velocity)
+    set_twist(msg.accel, snap.linear_acceleration, snap.angular_acceleration)
+    msg.joint_names = list(snap.joint_names)
+    msg.wheel_position = snap.wheel_position
+    msg.wheel_velocity = snap.wheel_velocity
+    msg.wheel_effort = snap.wheel_effort
+    msg.motor_voltage = snap.motor_voltage
+    msg.motor_current = snap.motor_current
+    msg.slip_ratio = snap.slip_ratio
+    msg.slip_angle = snap.slip_angle
+    msg.contact_force = [Vector3(x=fx, y=fy, z=fz) for fx, fy, fz in snap.contact_force]
+    msg.kinetic_energy = snap.kinetic_energy
+    msg.dissipated_power = snap.dissipated_power
+    msg.state_names = list(snap.state_names)
+    msg.state = snap.state
+    return msg

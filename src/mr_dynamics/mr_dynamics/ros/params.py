@@ -4,16 +4,23 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import sys
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping, Sequence, TypeVar
 
 from ament_index_python.packages import get_package_share_directory
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 
 from .. import config
 from ..models import Model
+from ..params import describe, ParamsBase
+
+P = TypeVar('P', bound=ParamsBase)
+
+#: Parameters every rclpy node declares itself.
+RCLPY_OWN = ('use_sim_time', 'start_type_description_service')
 
 
 def declare(node: Node, name: str, default: Any, description: str) -> Any:
@@ -49,10 +56,90 @@ def flatten(values: Mapping[str, Any], prefix: str) -> dict[str, Any]:
     return flat
 
 
+def _ros_value(value: Any) -> Any:
+    return list(value) if isinstance(value, tuple) else value
+
+
+def _descriptor(meta: Mapping[str, Any]) -> ParameterDescriptor:
+    """Read-only descriptor with the field's description, unit and range."""
+    unit = meta.get('unit', '')
+    descriptor = ParameterDescriptor(
+        description=meta.get('description', '') + (f' [{unit}]' if unit and unit != '1' else ''),
+        read_only=True)
+    if meta.get('kind') == 'number':
+        bounds = [f'{sym} {meta[key]:g}' for key, sym in (('gt', '>'), ('ge', '>='), ('lt', '<'),
+                                                           ('le', '<=')) if meta.get(key) is not None]
+        descriptor.additional_constraints = ' and '.join(bounds) or 'finite'
+    elif meta.get('kind') == 'choice':
+        descriptor.additional_constraints = 'one of ' + ', '.join(meta['choices'])
+    elif meta.get('kind') == 'integer':
+        descriptor.integer_range = [IntegerRange(from_value=meta['ge'], to_value=meta['le'],
+                                                 step=1)]
+    return descriptor
+
+
+def _source_of(name: str, args: Sequence[str] | None) -> str:
+    """Where the value of parameter ``name`` came from: the command line or the files."""
+    typed = [o for o in command_line_overrides(args, f'{name}:=')]
+    if typed:
+        return f'command line (-p {typed[-1]})'
+    return ', '.join(params_files(args)) or 'parameters'
+
+
+def node_parameters(node: Node, cls: type[P], args: Sequence[str] | None,
+                    other_prefixes: tuple[str, ...] = ('model.',)) -> P:
+    """The node's parameters validated against its schema ``cls``, then (re)declared to ROS
+    read-only with their descriptions and ranges.
+
+    The node must declare parameters from overrides, so that every given name is seen:
+    a name that is neither in ``cls`` nor under ``other_prefixes`` (the robot's ``model.*``)
+    nor rclpy's own is refused with the list of valid ones; a wrong type or value is refused
+    with the field, the value and where it came from (config.ConfigError).
+    """
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    given = {name: _plain(p.value) for name, p in node.get_parameters_by_prefix('').items()}
+    unknown = sorted(n for n in given if n not in fields and n not in RCLPY_OWN
+                     and not n.startswith(other_prefixes))
+    if unknown:
+        raise config.ConfigError(
+            f'{_source_of(unknown[0], args)}: unknown parameter(s) {", ".join(unknown)}; valid: '
+            f'{", ".join(fields)} and model.*')
+    values = {n: v for n, v in given.items() if n in fields}
+    for name, value in values.items():
+        try:
+            cls.from_dict({name: value})
+        except ValueError as err:
+            raise config.ConfigError(f'{_source_of(name, args)}: {err}') from None
+    try:
+        params = cls.from_dict(values)
+    except ValueError as err:  # a rule across fields
+        raise config.ConfigError(f'{", ".join(params_files(args)) or "parameters"}: {err}') \
+            from None
+    for name, fld in fields.items():
+        value = getattr(params, name)
+        if fld.metadata.get('kind') == 'names':
+            continue  # joint names: declared once the model gives the defaults
+        if node.has_parameter(name):
+            node.undeclare_parameter(name)
+        node.declare_parameter(name, _ros_value(value), _descriptor(fld.metadata))
+    return params
+
+
+def _plain(value: Any) -> Any:
+    return list(value) if isinstance(value, (list, tuple)) or hasattr(value, 'tolist') else value
+
+
 def params_files(args: Sequence[str] | None) -> list[str]:
     """Paths given with ``--params-file`` in the ROS arguments (for error messages)."""
     argv = list(sys.argv if args is None else args)
     return [argv[i + 1] for i, arg in enumerate(argv[:-1]) if arg == '--params-file']
+
+
+def command_line_overrides(args: Sequence[str] | None, prefix: str) -> list[str]:
+    """The ``-p name:=value`` arguments whose name starts with ``prefix`` (as typed)."""
+    argv = list(sys.argv if args is None else args)
+    return [argv[i + 1] for i, arg in enumerate(argv[:-1])
+            if arg in ('-p', '--param') and argv[i + 1].startswith(prefix)]
 
 
 def default_robot_file() -> str:
@@ -61,27 +148,73 @@ def default_robot_file() -> str:
                         'diff_drive.yaml')
 
 
-def model_from_node(node: Node, args: Sequence[str] | None) -> tuple[Model, tuple[str, ...], str]:
+def _file_model_spec(paths: Sequence[str]) -> dict[str, Any]:
+    """The ``model`` mapping the parameter files give (the last file wins, as in rcl)."""
+    spec: dict[str, Any] = {}
+    for path in paths:
+        values = config.ros_parameters(path).get('model')
+        if isinstance(values, Mapping):
+            spec = dict(values)
+    return spec
+
+
+def _field_metadata(cls: type[ParamsBase], prefix: str) -> dict[str, Mapping[str, Any]]:
+    """Metadata of every leaf field of ``cls`` by dotted name (nested sections expanded)."""
+    found: dict[str, Mapping[str, Any]] = {}
+    for fld in dataclasses.fields(cls):
+        if fld.metadata.get('kind') == 'nested':
+            found.update(_field_metadata(fld.metadata['cls'], f'{prefix}{fld.name}.'))
+        else:
+            found[f'{prefix}{fld.name}'] = fld.metadata
+    return found
+
+
+def declare_model(node: Node, model: Model) -> None:
+    """Declare every model parameter read-only with its value, description, unit and range,
+    so that ``ros2 param list/describe`` show the robot in force."""
+    metadata = _field_metadata(type(model.params), 'model.')
+    values = flatten({'kind': model.kind, **model.params.to_dict()}, 'model')
+    for name, value in values.items():
+        if node.has_parameter(name):
+            node.undeclare_parameter(name)
+        meta = metadata.get(name, {'description': 'model kind, as models.create takes it'})
+        node.declare_parameter(name, _ros_value(value), _descriptor(meta))
+
+
+def model_from_node(node: Node, args: Sequence[str] | None, robot_file: str | None = None,
+                    joints: Sequence[str] | None = None
+                    ) -> tuple[Model, tuple[str, ...], str]:
     """(model, wheel joints, source) from the node's ``model.*`` and ``joints`` parameters.
 
     The node must allow undeclared parameters from overrides (a params file). Without
     ``model.*`` it reads ``robot_file`` (default: the installed diff_drive.yaml). Every model
-    parameter is then declared with its value, so ``ros2 param`` lists them. Raises
-    config.ConfigError naming the source, the field and the problem.
+    parameter is then declared read-only with its value, so ``ros2 param`` lists them. Raises
+    config.ConfigError naming where the bad value came from: the file, or the ``-p`` override
+    on the command line. ``robot_file`` and ``joints`` default to the node's parameters.
     """
-    source = ', '.join(params_files(args)) or 'parameters'
-    robot_file = declare(node, 'robot_file', '', 'robot YAML used when no model.* parameters '
-                         'are given (default: the installed diff_drive.yaml)')
+    files = params_files(args)
+    source = ', '.join(files) or 'parameters'
+    if robot_file is None:
+        robot_file = declare(node, 'robot_file', '', 'robot YAML used when no model.* '
+                             'parameters are given (default: the installed diff_drive.yaml)')
+    if joints is None:
+        joints = node.get_parameter('joints').value if node.has_parameter('joints') else ()
     spec = nested_parameters(node, 'model')
     if not spec:
         source = robot_file or default_robot_file()
         values = config.ros_parameters(source)
         spec = values.get('model', {})
-        if not node.has_parameter('joints') and 'joints' in values:
-            node.declare_parameter('joints', values['joints'])
+        files = [source]
+        joints = joints or values.get('joints') or ()
+    overrides = command_line_overrides(args, 'model.')
+    if overrides and files:
+        config.model_from_parameters(_file_model_spec(files), source)  # the files alone are fine
+        source = f'command line ({" ".join("-p " + o for o in overrides)}) over {source}'
     model = config.model_from_parameters(spec, source)
-    for name, value in flatten({'kind': model.kind, **model.params.to_dict()}, 'model').items():
-        declare(node, name, value, 'model parameter (read at start-up)')
-    joints = config.joints_for(model, declare(node, 'joints', list(model.wheel_joint_names),
-                                              'wheel joint names, in model order'), source)
-    return model, joints, source
+    declare_model(node, model)
+    names = config.joints_for(model, list(joints), source)
+    if node.has_parameter('joints'):
+        node.undeclare_parameter('joints')
+    node.declare_parameter('joints', list(names), ParameterDescriptor(
+        description='wheel joint names, in the model\'s wheel order', read_only=True))
+    return model, names, source

@@ -1,0 +1,143 @@
+# Copyright 2026 mr_dynamics developers
+# SPDX-License-Identifier: Apache-2.0
+"""The nodes' own parameters: one schema per node, on the model parameters' machinery (no ROS).
+
+Each field declares its default, unit, description and allowed values once; ``ros/params.py``
+declares them to ROS from here (description, range, read-only), validation happens in
+``ParamsBase.__post_init__``, and ``tools/params_doc.py`` writes the README tables from the same
+declarations. Besides :func:`~mr_dynamics.params.param` (numbers) and
+:func:`~mr_dynamics.params.choice`, nodes need flags, integers, strings and lists.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any, Callable
+
+from .integrators import METHODS
+from .params import choice, param, ParamsBase
+from .simulation import TIMEOUT_BEHAVIORS
+from .wheel_servo import DEFAULT_TIME_CONSTANT
+
+
+def _field(kind: str, default: Any, unit: str, description: str,
+           check: Callable[[str, Any], Any], **extra: Any) -> Any:
+    meta = {'kind': kind, 'unit': unit, 'description': description, 'check': check, **extra}
+    if isinstance(default, (list, tuple)):
+        return dataclasses.field(default_factory=lambda: tuple(default), metadata=meta)
+    return dataclasses.field(default=default, metadata=meta)
+
+
+def flag(default: bool, description: str) -> Any:
+    """A true/false parameter."""
+    def check(where: str, value: Any) -> bool:
+        if not isinstance(value, bool):
+            raise ValueError(f'{where} = {value!r}: must be true or false')
+        return value
+    return _field('flag', default, '', description, check)
+
+
+def integer(default: int, unit: str, description: str, *, ge: int, le: int) -> Any:
+    """An integer parameter in [ge, le]."""
+    def check(where: str, value: Any) -> int:
+        if isinstance(value, bool) or not isinstance(value, int) or not ge <= value <= le:
+            raise ValueError(f'{where} = {value!r}: must be an integer in [{ge}, {le}]')
+        return value
+    return _field('integer', default, unit, description, check, ge=ge, le=le)
+
+
+def text(default: str, description: str) -> Any:
+    """A string parameter (a topic, a frame, a path)."""
+    def check(where: str, value: Any) -> str:
+        if not isinstance(value, str):
+            raise ValueError(f'{where} = {value!r}: must be a string')
+        return value
+    return _field('text', default, '', description, check)
+
+
+def names(description: str) -> Any:
+    """A list of distinct non-empty strings (empty: the model's defaults)."""
+    def check(where: str, value: Any) -> tuple[str, ...]:
+        items = tuple(value) if isinstance(value, (list, tuple)) else None
+        if items is None or not all(isinstance(v, str) and v for v in items) or \
+                len(set(items)) != len(items):
+            raise ValueError(f'{where} = {value!r}: must be a list of distinct names')
+        return items
+    return _field('names', (), '', description, check)
+
+
+def numbers(default: tuple[float, ...], unit: str, description: str, *,
+            ge: float = -math.inf) -> Any:
+    """A fixed-length list of finite numbers, each >= ``ge``."""
+    length = len(default)
+
+    def check(where: str, value: Any) -> tuple[float, ...]:
+        ok = isinstance(value, (list, tuple)) and len(value) == length and all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+            and v >= ge for v in value)
+        if not ok:
+            bound = f' >= {ge:g}' if math.isfinite(ge) else ''
+            raise ValueError(f'{where} = {list(value) if isinstance(value, tuple) else value!r}'
+                             f': must be {length} finite numbers{bound} [{unit}]')
+        return tuple(float(v) for v in value)
+    return _field('numbers', default, unit, description, check, length=length, ge=ge)
+
+
+MODES = ('realtime', 'fast', 'lockstep')
+
+
+@dataclasses.dataclass(frozen=True)
+class SimulatorParams(ParamsBase):
+    """Parameters of the ``simulator`` node (the robot itself comes from ``model.*``)."""
+
+    SECTION = 'simulator'
+    robot_file: str = text('', 'robot YAML read when no model.* parameters are given '
+                           '(empty: the installed diff_drive.yaml)')
+    joints: tuple[str, ...] = names('wheel joint names in the model\'s wheel order (empty: '
+                                    'the model\'s names)')
+    dt: float = param(0.001, 's', 'integration step', gt=0.0)
+    integrator: str = choice('rk4', METHODS, 'integration method')
+    unstable_dt: str = choice('error', ('error', 'warn'), 'a dt beyond the integrator\'s '
+                              'stability limit for this robot: refuse to start, or warn')
+    mode: str = choice('realtime', MODES, 'realtime: paced on wall time; fast: as fast as '
+                       'possible; lockstep: paused, advanced by the step service')
+    real_time_factor: float = param(1.0, '1', 'sim seconds per wall second (realtime mode)',
+                                    gt=0.0)
+    command_timeout: float = param(0.5, 's', 'a command older than this (sim time) triggers '
+                                   'the watchdog', gt=0.0)
+    timeout_behavior: str = choice('brake', TIMEOUT_BEHAVIORS, 'what the watchdog does: brake '
+                                   '(stop the wheels within the actuator limits) or coast '
+                                   '(zero input)')
+    velocity_commands: bool = flag(True, 'take velocity joint commands (the wheel-speed servo) '
+                                   'on joint_commands_topic')
+    velocity_servo_time_constant: float = param(DEFAULT_TIME_CONSTANT, 's', 'closed-loop time '
+                                                'constant of the PI wheel-speed servo', gt=0.0)
+    velocity_servo_gain: float = param(0.0, 'input unit per rad/s', 'fixed proportional gain '
+                                       'of the wheel-speed servo (0: derived from the time '
+                                       'constant and the wheel inertia)', ge=0.0)
+    initial_pose: tuple[float, ...] = numbers((0.0, 0.0, 0.0), 'm, m, rad', 'x, y, yaw in the '
+                                              'world frame')
+    publish_rate: float = param(100.0, 'Hz', 'odom, joint_states, TF, ground_truth and '
+                                'robot_state rate (sim time)', gt=0.0)
+    clock_publish_rate: float = param(1000.0, 'Hz', '/clock rate (sim time)', gt=0.0)
+    publish_clock: bool = flag(True, 'publish /clock; false: follow the /clock of another '
+                               'simulator (realtime and fast modes)')
+    tf_frame_prefix: str = text('', 'prefix of the odom and base frames (multi-robot), e.g. '
+                                'robot1/')
+    odom_frame_id: str = text('odom', 'odometry frame')
+    base_frame_id: str = text('base_link', 'robot frame')
+    world_frame_id: str = text('world', 'ground-truth frame')
+    enable_odom_tf: bool = flag(True, 'broadcast odom -> base_link on /tf')
+    pose_covariance_diagonal: tuple[float, ...] = numbers(
+        (1e-3,) * 6, 'SI', 'Odometry pose covariance diagonal (x, y, z, rotX, rotY, rotZ)',
+        ge=0.0)
+    twist_covariance_diagonal: tuple[float, ...] = numbers(
+        (1e-3,) * 6, 'SI', 'Odometry twist covariance diagonal (x, y, z, rotX, rotY, rotZ)',
+        ge=0.0)
+    joint_commands_topic: str = text('/robot_joint_commands', 'JointStateTopicSystem command '
+                                     'topic (effort, or velocity, by joint name)')
+    hardware_joint_states_topic: str = text('/robot_joint_states', 'JointStateTopicSystem '
+                                            'state topic (sensor-data QoS); empty: off')
+    loop_priority: int = integer(0, '', 'SCHED_FIFO priority of the realtime loop thread '
+                                 '(needs CAP_SYS_NICE); 0: normal scheduling', ge=0, le=99)
