@@ -77,3 +77,16 @@ def test_speed_bound_is_far_above_the_reachable_speeds(kind):
         _, high = robot.input_limits()
         x = integrators.simulate(robot, robot.default_state(), high, 1e-3, 2.0)[1][-1]
         assert max(abs(v) for v in robot.body_twist(x, high)) < bound / 10.0 * (1 + 1e-6)
+
+
+def test_stiffness_limit_ignores_the_slow_growth_of_oscillations():
+    robot = models.create('diff_drive')
+    # Euler amplifies the lightly damped rotating-frame modes at high speed a little each step,
+    # but no decaying mode is stiff at 1 ms: the simulator warns instead of refusing.
+    assert stability.max_stable_dt(robot, 'euler') < 1e-3
+    assert stability.max_stable_dt(robot, 'euler', oscillatory=False) > 1e-2
+    first = models.create('first_order', linear_time_constant=0.01, angular_time_constant=0.5)
+    # A real eigenvalue: both limits are 2 τ.
+    assert stability.max_stable_dt(first, 'euler', oscillatory=False) == \
+        pytest.approx(0.02, rel=1e-6)
+    assert stability.max_stable_dt(first, 'euler') == pytest.approx(0.02, rel=1e-6)

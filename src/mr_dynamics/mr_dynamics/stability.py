@@ -125,21 +125,28 @@ def stable_step(eigenvalue: complex, method: str) -> float:
     return low
 
 
-def limiting_point(model: Model[Any], method: str) -> tuple[float, FloatArray, FloatArray]:
-    """(largest stable dt [s], state, input) at the envelope point that limits ``method``."""
+def limiting_point(model: Model[Any], method: str, oscillatory: bool = True
+                   ) -> tuple[float, FloatArray, FloatArray]:
+    """(largest stable dt [s], state, input) at the envelope point that limits ``method``.
+
+    ``oscillatory=False`` keeps only the decay rate Re λ of each eigenvalue: the stiffness
+    limit, beyond which a decaying mode blows up at once, as opposed to the slow growth a
+    method gives a lightly damped oscillation (Euler amplifies every undamped one).
+    """
     _polynomial(method)
     best = (math.inf, model.default_state(), np.zeros(len(model.input_names)))
     for values, x, u in eigenvalues(model):
-        dt = min((stable_step(complex(lam), method) for lam in values), default=math.inf)
+        lams = values if oscillatory else values.real.astype(np.complex128)
+        dt = min((stable_step(complex(lam), method) for lam in lams), default=math.inf)
         if dt < best[0]:
             best = (dt, x, u)
     return best
 
 
-def max_stable_dt(model: Model[Any], method: str) -> float:
+def max_stable_dt(model: Model[Any], method: str, oscillatory: bool = True) -> float:
     """Largest fixed step [s] for which ``method`` is stable over the model's envelope
-    (inf when no eigenvalue limits it, e.g. kinematic models)."""
-    return limiting_point(model, method)[0]
+    (inf when no eigenvalue limits it, e.g. kinematic models); see :func:`limiting_point`."""
+    return limiting_point(model, method, oscillatory)[0]
 
 
 def speed_bound(model: Model[Any]) -> float:

@@ -89,14 +89,20 @@ class SimulatorNode(Node):
         self.following = not p.publish_clock and self.mode != 'lockstep'
 
     def _check_dt(self, model: Any, dt: float, method: str, policy: str) -> None:
-        """Refuse (or warn about) a step beyond the integrator's stability limit."""
-        limit = stability.max_stable_dt(model, method)
-        if dt <= limit:
+        """Refuse (or, by choice, warn about) a step beyond the stiffness limit of the
+        integrator for this robot; warn about one that only slowly amplifies oscillations."""
+        stiff = stability.max_stable_dt(model, method, oscillatory=False)
+        if dt > stiff:
+            message = (f'dt = {dt:g}: beyond the {method} stability limit {stiff:.3g} s of this '
+                       f'{model.kind} (the integration would diverge); use dt <= {stiff:.3g}')
+            self._check(policy == 'warn', message + ' or set unstable_dt:=warn')
+            self.get_logger().warn(message)
             return
-        message = (f'dt = {dt:g}: beyond the {method} stability limit {limit:.3g} s of this '
-                   f'{model.kind} (the integration would diverge); use dt <= {limit:.3g}')
-        self._check(policy == 'warn', message + ' or set unstable_dt:=warn')
-        self.get_logger().warn(message)
+        limit = stability.max_stable_dt(model, method)
+        if dt > limit:
+            self.get_logger().warn(
+                f'dt = {dt:g}: {method} slowly amplifies this {model.kind}\'s lightly damped '
+                f'modes at high speed (stable below {limit:.3g} s); rk4 does not')
 
     @staticmethod
     def _check(ok: bool, message: str) -> None:
