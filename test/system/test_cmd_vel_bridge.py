@@ -6,10 +6,13 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import time
 
 from geometry_msgs.msg import Twist, TwistStamped
 from harness import Latest, ROBOTS, spin_for, spin_until
+from mr_dynamics import config
+from mr_dynamics.control import reachable_velocity
 from mr_dynamics_msgs.msg import RobotState, WheelCommand
 import numpy as np
 import pytest
@@ -139,7 +142,7 @@ def test_twist_stamped_limits_and_bad_input(launch, test_node):
         spin_for(test_node, 0.05)
     assert loop.states.last.twist.linear.x > 0.15  # still the last valid command
     log = loop.bridge.output()
-    assert 'older than cmd_vel_timeout' in log and "linear.x = nan" in log
+    assert 'older than cmd_vel_timeout' in log and 'linear.x = nan' in log
     assert loop.bridge.alive()
 
 
@@ -177,7 +180,8 @@ def test_velocity_interface_drives_the_servo_through_inverse_kinematics(launch, 
     launch('simulator', '-r', f'__ns:=/{ns}', '--params-file', robot,
            '-p', 'velocity_servo_gain:=0.5', '-p', f'joint_commands_topic:=/{ns}/joint_commands')
     launch('cmd_vel_bridge', '-r', f'__ns:=/{ns}', '--params-file', robot,
-           '-p', 'command_interface:=velocity', '-p', f'joint_commands_topic:=/{ns}/joint_commands')
+           '-p', 'command_interface:=velocity',
+           '-p', f'joint_commands_topic:=/{ns}/joint_commands')
     cmd = test_node.create_publisher(Twist, f'/{ns}/cmd_vel', 10)
     states = Latest()
     test_node.create_subscription(RobotState, f'/{ns}/robot_state', states, 10)
@@ -193,3 +197,45 @@ def test_velocity_interface_drives_the_servo_through_inverse_kinematics(launch, 
     assert state.twist.linear.x == pytest.approx(0.1, abs=0.01)
     assert state.twist.linear.y == pytest.approx(0.2, abs=0.01)
     assert abs(state.twist.angular.z) < 0.01
+
+
+def test_999_m_per_s_is_clipped_to_what_the_actuators_sustain_and_logged(launch, test_node):
+    loop = Loop(launch, test_node, 'clip', bridge_args=['-p', 'publish_limited_velocity:=true'])
+    references = Latest()
+    test_node.create_subscription(TwistStamped, '/clip/cmd_vel_out', references, 1000)
+    pattern = re.compile(r'cmd_vel linear\.x = 999 m/s: clipped to ([0-9.]+) m/s')
+
+    def clipped():
+        loop.publish(999.0)
+        spin_for(test_node, 0.05)
+        return pattern.search(loop.bridge.output())
+    limited = float(spin_until(test_node, clipped, 10.0).group(1))
+    model = config.model_from_parameters(config.ros_parameters(DIFF_DRIVE)['model'], DIFF_DRIVE)
+    assert limited == pytest.approx(reachable_velocity(model, 0), rel=1e-3)  # 28.65 m/s
+    spin_until(test_node, lambda: references.messages, 5.0)
+    assert max(m.twist.linear.x for m in references.messages) <= limited * (1 + 1e-3)
+    assert loop.bridge.output().count('clipped to') <= 2  # throttled: once per second
+
+
+def test_a_publisher_of_the_other_twist_type_is_warned_about(launch, test_node):
+    stamped = launch('cmd_vel_bridge', '-r', '__ns:=/tw_stamped', '--params-file', DIFF_DRIVE,
+                     '-p', 'enable_stamped_cmd_vel:=true')
+    plain = launch('cmd_vel_bridge', '-r', '__ns:=/tw_plain', '--params-file', DIFF_DRIVE)
+    test_node.create_publisher(Twist, '/tw_stamped/cmd_vel', 10)
+    test_node.create_publisher(TwistStamped, '/tw_plain/cmd_vel', 10)
+    spin_until(test_node, lambda: 'enable_stamped_cmd_vel:=false' in stamped.output()
+               and 'enable_stamped_cmd_vel:=true' in plain.output(), 15.0)
+    assert f'/{test_node.get_name()} publishes geometry_msgs/msg/Twist' in stamped.output()
+    spin_for(test_node, 1.5)  # the graph is checked every second: the warning stays single
+    assert stamped.output().count('enable_stamped_cmd_vel:=false') == 1
+
+
+@pytest.mark.parametrize('override, named', [
+    ('rate:=0.0', 'rate = 0.0'), ('rate:=1e9', 'rate = 1000000000.0'),
+    ('cmd_vel_timeout:=-1.0', 'cmd_vel_timeout = -1.0'),
+    ('angular.z.max_acceleration:=-2.0', 'angular.z.max_acceleration = -2.0')])
+def test_a_bad_parameter_exits_with_one_line_naming_it(launch, override, named):
+    proc = launch('cmd_vel_bridge', '--params-file', DIFF_DRIVE, '-p', override)
+    assert proc.proc.wait(30) == 2
+    lines = proc.output().strip().splitlines()
+    assert len(lines) == 1 and named in lines[0], lines

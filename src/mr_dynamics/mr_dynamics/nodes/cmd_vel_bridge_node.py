@@ -4,7 +4,6 @@
 
 from __future__ import annotations
 
-from collections import deque
 import math
 import sys
 import time
@@ -18,15 +17,16 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from .. import integrators
-from ..control import (AXES, AxisLimits, default_gain, InverseDynamicsController,
-                       TwistReference, with_default_acceleration)
+from .. import bridge
+from ..control import AXES, InverseDynamicsController, reachable_velocity, TwistReference
+from ..params import describe
 from ..ros import conversions as conv
 from ..ros.params import declare, model_from_node
 from ..ros.runner import run
 
 ABSURD = 1e3  # |cmd_vel| components beyond this [m/s, rad/s] are rejected as garbage
 STOPPED = 1e-3  # below this |twist| the robot counts as stopped [m/s, rad/s]
+GRAPH_CHECK_PERIOD = 1.0  # cmd_vel publishers' types are checked this often [s, wall time]
 
 
 class CmdVelBridge(Node):
@@ -36,56 +36,34 @@ class CmdVelBridge(Node):
         super().__init__('cmd_vel_bridge', automatically_declare_parameters_from_overrides=True)
         model, self.joints, _ = model_from_node(self, args)
         self.model = model
-        self.rate = declare(self, 'rate', 1000.0, 'wheel command rate [Hz of sim time]')
-        self.timeout_ns = int(declare(self, 'cmd_vel_timeout', 0.5, 'brake to zero when no '
-                                      'cmd_vel came for this long (sim time) [s]') * 1e9)
+        p = bridge.BridgeParams(**{
+            row['name']: declare(self, row['name'], row['default'],
+                                 f'{row["description"]}; {row["range"]}')
+            for row in describe(bridge.BridgeParams)})
         self.stamped = declare(self, 'enable_stamped_cmd_vel', False, 'cmd_vel is '
                                'TwistStamped (diff_drive_controller style) instead of Twist')
-        limits, gains, integral = [], [], []
-        for i, axis in enumerate(AXES):
-            limits.append(with_default_acceleration(AxisLimits(*(float(declare(
-                self, f'{axis}.{name}', math.nan, f'{axis} {name.replace("_", " ")} (NaN: '
-                'none; an unset acceleration is Nav2 velocity_smoother\'s 2.5 m/s², 3.2 rad/s², '
-                'at most '
-                'half what the actuators give) '
-                '[m/s, rad/s, /s]')) for name in (
-                    'max_velocity', 'min_velocity', 'max_acceleration', 'max_deceleration'))),
-                model, i))
-            k = float(declare(self, f'{axis}.feedback_gain', math.nan, f'{axis} velocity '
-                              'feedback gain [1/s] (NaN: derived from the model)'))
-            gains.append(default_gain(model, i) if math.isnan(k) else k)
-            ki = float(declare(self, f'{axis}.integral_gain', math.nan, f'{axis} integral '
-                               'gain [1/s²] (NaN: gain²/4, critically damped)'))
-            integral.append(gains[-1] ** 2 / 4.0 if math.isnan(ki) else ki)
-        if not (self.rate > 0.0 and self.timeout_ns > 0):
-            raise ValueError(f'rate = {self.rate!r} and cmd_vel_timeout must be > 0')
-        self.controller = InverseDynamicsController(model, gains, integral)
-        self.reference = TwistReference(limits)
-        self._predict = integrators.model_stepper(model, 'rk4')
-        self.mode = (WheelCommand.VOLTAGE if getattr(getattr(model, 'actuator', None), 'kind',
-                                                     '') == 'dc_motor' else WheelCommand.EFFORT)
-        self._target = np.zeros(3)
-        self._cmd_ns: int | None = None
-        self._x: np.ndarray | None = None
-        self._x_ns = 0
-        self._u = np.zeros(len(model.input_names))
-        self._sent: deque[tuple[int, np.ndarray]] = deque()
-        self.delay_ns = int(declare(self, 'transport_delay', 0.001, 'time from sending a '
-                                    'wheel command to the simulator applying it, used to '
-                                    'predict the state between robot_state messages [s]') * 1e9)
-        self._last_tick_ns: int | None = None
-        self._active = False
-        self._new_state = True
-        self._last_warned: dict[str, float] = {}
-        self.interface = declare(self, 'command_interface', 'effort', 'effort: wheel torques '
-                                 '(or voltages) on wheel_commands by inverse dynamics; velocity: '
-                                 'wheel speeds by inverse kinematics on joint_commands_topic, '
-                                 'for the simulator\'s velocity servo (velocity_servo_gain > 0)')
-        if self.interface not in ('effort', 'velocity') or (
-                self.interface == 'velocity' and not hasattr(model, 'inverse_kinematics')):
+        axes = [self._axis_settings(i) for i in range(len(AXES))]
+        self.controller = InverseDynamicsController(model, [a.gain for a in axes],
+                                                    [a.integral_gain for a in axes])
+        self.reference = TwistReference([a.limits for a in axes])
+        self.timeout_ns = p.ns(p.cmd_vel_timeout)
+        self.timeline = bridge.Timeline(p.period_ns, p.ns(p.state_time_tolerance))
+        self.predictor = bridge.StatePredictor(
+            model, p.ns(p.transport_delay), p.ns(p.state_time_tolerance + p.transport_delay))
+        self.mode = (WheelCommand.VOLTAGE if model.actuator_kind == 'dc_motor'
+                     else WheelCommand.EFFORT)
+        self.interface = p.command_interface
+        if self.interface == 'velocity' and not hasattr(model, 'inverse_kinematics'):
             raise ValueError(f'command_interface = {self.interface!r}: must be effort, or '
                              'velocity for a kind with inverse_kinematics (diff drives, omni3, '
                              'mecanum4)')
+        self._target = np.zeros(3)
+        self._cmd_ns: int | None = None
+        self._u = np.zeros(len(model.input_names))
+        self._active = False
+        self._new_state = True
+        self._last_warned: dict[str, float] = {}
+        self._warned_publishers: set[tuple[str, str]] = set()
         self._pub_velocity = self.create_publisher(JointState, declare(
             self, 'joint_commands_topic', '/robot_joint_commands', 'where velocity commands '
             'go (command_interface: velocity)'), 10)
@@ -94,43 +72,50 @@ class CmdVelBridge(Node):
             self, 'publish_limited_velocity', False, 'publish the limited reference twist on '
             'cmd_vel_out at every tick (as diff_drive_controller does)') else None)
         msg_type = TwistStamped if self.stamped else Twist
-        self.create_subscription(msg_type, 'cmd_vel', self._on_cmd_vel, 10)
-        self.create_subscription(RobotState, 'robot_state', self._on_state, 10)
-        # On sim time the loop ticks on /clock itself (one callback per tick instead of a clock
-        # update plus a timer); on wall time, a timer.
-        self.period_ns = int(round(1e9 / self.rate))
-        self._next_tick_ns = 0
-        self._sim_now_ns = 0
+        self._cmd_sub = self.create_subscription(msg_type, 'cmd_vel', self._on_cmd_vel, 10)
+        self._state_sub = self.create_subscription(RobotState, 'robot_state', self._on_state, 10)
         self.sim_time = bool(self.get_parameter('use_sim_time').value)
         if self.sim_time:
-            # This node reads /clock itself, so rclpy's own /clock subscription (a second
-            # Python callback per tick) is switched off; the node's clock then runs on wall time
-            # and is used for nothing but log stamps.
+            # On sim time the loop ticks on /clock itself (one callback per tick instead of a
+            # clock update plus a timer), so rclpy's own /clock subscription is switched off;
+            # the node's clock then runs on wall time and serves log stamps and the graph check.
             self._time_source.ros_time_is_active = False
             self.create_subscription(Clock, '/clock', self._on_clock, QoSProfile(
                 depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
         else:
-            self.create_timer(1.0 / self.rate, lambda: self._on_tick(self._now_ns()))
-        axes = [a for a, ok in zip(AXES, self.controller.controllable) if ok]
+            self.create_timer(1.0 / p.rate, lambda: self._on_time(
+                self.get_clock().now().nanoseconds))
+        self.create_timer(GRAPH_CHECK_PERIOD, self._check_cmd_vel_publishers)
+        controlled = [a for a, ok in zip(AXES, self.controller.controllable) if ok]
         self.get_logger().info(
             f'{model.kind}: cmd_vel ({msg_type.__name__}) -> wheel_commands '
-            f'[{"V" if self.mode == WheelCommand.VOLTAGE else "N·m"}] at {self.rate:g} Hz; '
-            f'controls {", ".join(axes)}; gains {np.round(gains, 2).tolist()} 1/s; '
-            f'acceleration limits {[round(lim.max_acceleration, 2) for lim in limits]}')
+            f'[{"V" if self.mode == WheelCommand.VOLTAGE else "N·m"}] at {p.rate:g} Hz; '
+            f'controls {", ".join(controlled)}; gains '
+            f'{np.round([a.gain for a in axes], 2).tolist()} 1/s; velocity limits '
+            f'{[round(a.limits.max_velocity, 3) for a in axes]}; acceleration limits '
+            f'{[round(a.limits.max_acceleration, 2) for a in axes]}')
+
+    def _axis_settings(self, axis: int) -> bridge.AxisSettings:
+        name = AXES[axis]
+        values = {}
+        for key, (description, requirement) in bridge.AXIS_PARAMETERS.items():
+            values[key] = declare(self, f'{name}.{key}', math.nan, f'{name} {description} '
+                                  f'[{bridge.axis_unit(key, axis)}], {requirement} or NaN')
+        return bridge.axis_settings(self.model, axis, values, reachable_velocity(self.model, axis))
 
     # --- inputs ---------------------------------------------------------------------------
-    def _warn(self, message: str) -> None:
+    def _warn(self, message: str, info: bool = False) -> None:
+        """Log ``message`` at most once per second per key (its text before ' = ')."""
         key, now = message.split(' = ')[0], time.monotonic()
         if now - self._last_warned.get(key, -1e9) >= 1.0:
             self._last_warned[key] = now
-            self.get_logger().warn(message)
-
-    def _now_ns(self) -> int:
-        """Now [ns]: the latest /clock on sim time, else the node's clock."""
-        return self._sim_now_ns if self.sim_time else self.get_clock().now().nanoseconds
+            if info:  # (rclpy binds one severity to each logging call site)
+                self.get_logger().info(message)
+            else:
+                self.get_logger().warn(message)
 
     def _on_cmd_vel(self, msg: Any) -> None:
-        twist, now = (msg.twist if self.stamped else msg), self._now_ns()
+        twist, now = (msg.twist if self.stamped else msg), self.timeline.now_ns
         values = {'linear.x': twist.linear.x, 'linear.y': twist.linear.y,
                   'angular.z': twist.angular.z}
         for name, value in values.items():
@@ -138,12 +123,20 @@ class CmdVelBridge(Node):
                 self._warn(f'rejected cmd_vel: {name} = {value!r} (not finite or beyond '
                            f'{ABSURD:g})')
                 return
+        if self.sim_time and not self.timeline.started:
+            self._warn('cmd_vel: no /clock received yet (use_sim_time is true): is a simulator '
+                       'publishing /clock? Not commanding')
         stamp_ns = conv.time_to_ns(msg.header.stamp) if self.stamped else 0
         if stamp_ns and now - stamp_ns > self.timeout_ns:
             self._warn(f'rejected cmd_vel: stamp = {stamp_ns / 1e9:.3f} s is older than '
                        f'cmd_vel_timeout at {now / 1e9:.3f} s (stamps must be in sim time)')
             return
         self._target = np.array(list(values.values())) * self.controller.controllable
+        for axis, commanded, limited, unit in bridge.clipped(self._target,
+                                                             self.reference.limits):
+            self._warn(f'cmd_vel {axis} = {commanded:g} {unit}: clipped to {limited:.4g} {unit} '
+                       f'({axis}.max_velocity / min_velocity; unset: what the actuators '
+                       'sustain)')
         self._cmd_ns = now
 
     def _on_state(self, msg: RobotState) -> None:
@@ -151,46 +144,82 @@ class CmdVelBridge(Node):
             self._warn(f'robot_state: state_names = {list(msg.state_names)} do not match '
                        f'{self.model.kind} {list(self.model.state_names)}: same robot file?')
             return
-        self._x = np.array(msg.state)
-        self._x_ns = conv.time_to_ns(msg.header.stamp)
+        stamp_ns = conv.time_to_ns(msg.header.stamp)
+        if self.timeline.from_before_jump(stamp_ns):
+            return  # still in flight from the old timeline
+        self.predictor.measure(msg.state, stamp_ns)
         self._new_state = True  # re-linearise the inverse model at the next tick
 
-    # --- control --------------------------------------------------------------------------
-    def _input_at(self, t_ns: int) -> np.ndarray:
-        """The input the simulator applied at sim time t: the last one sent before t - delay."""
-        due = t_ns - self.delay_ns
-        for sent_ns, u in reversed(self._sent):
-            if sent_ns <= due:
-                return u
-        return self._sent[0][1] if self._sent else self._u
+    def _check_cmd_vel_publishers(self) -> None:
+        """Warn once per publisher of cmd_vel whose message type this bridge ignores."""
+        topic = self._cmd_sub.topic_name
+        for info in self.get_publishers_info_by_topic(topic):
+            node = f'{info.node_namespace.rstrip("/")}/{info.node_name}'
+            key = (node, info.topic_type)
+            message = bridge.cmd_vel_type_message(topic, node, info.topic_type, self.stamped)
+            if message is not None and key not in self._warned_publishers:
+                self._warned_publishers.add(key)
+                self.get_logger().warn(message)
 
-    def _predicted_state(self, now_ns: int) -> np.ndarray:
-        """The last state received, advanced to now by replaying the inputs this bridge sent
-        (each applied ``transport_delay`` after sending), in steps of at most 1 ms."""
-        while self._x_ns < now_ns:
-            dt_ns = min(now_ns - self._x_ns, 1_000_000)
-            self._x = self._predict(self._x, self._input_at(self._x_ns), dt_ns * 1e-9)
-            self._x_ns += dt_ns
-        return self._x
-
+    # --- time -----------------------------------------------------------------------------
     def _on_clock(self, msg: Clock) -> None:
-        now = self._sim_now_ns = conv.time_to_ns(msg.clock)
-        if now >= self._next_tick_ns:
-            self._next_tick_ns = now + self.period_ns - self.period_ns // 2  # tolerate jitter
-            self._on_tick(now)
+        self._on_time(conv.time_to_ns(msg.clock))
 
-    def _on_tick(self, now: int) -> None:
-        if self._x is None or now == 0:
-            return
-        dt = 0.0 if self._last_tick_ns is None else (now - self._last_tick_ns) * 1e-9
-        self._last_tick_ns = now
-        if dt <= 0.0:
-            return
-        dt = min(dt, 0.1)
+    def _on_time(self, now_ns: int) -> None:
+        event = self.timeline.read(now_ns)
+        if event is bridge.ClockEvent.JUMP:
+            self._restart_timeline()
+        elif event is bridge.ClockEvent.TICK:
+            self._on_tick(now_ns, self.timeline.dt)
+
+    def _restart_timeline(self) -> None:
+        """Start over after a jump back of the clock.
+
+        The state, the inputs sent, the reference and the integral are forgotten; the last
+        cmd_vel keeps its age on the new timeline.
+        """
+        jump = self.timeline
+        if self._cmd_ns is not None:
+            self._cmd_ns += jump.jumped_to_ns - (jump.jumped_from_ns or 0)
+        self.predictor.reset()
+        self.reference.reset(np.zeros(3))
+        self.controller.reset()
+        self._u = np.zeros(len(self.model.input_names))
+        self._active, self._new_state = False, True
+        publishers = self.count_publishers('/clock') if self.sim_time else 0
+        self._warn(bridge.jump_message(jump, publishers), info=not jump.repeated_jump)
+
+    def _on_timeline(self, now_ns: int) -> bool:
+        """Whether the robot_state acted on is on the timeline of this clock.
+
+        On a change, log one line (not throttled: a change takes a tolerance to count); on
+        losing it, brake once if commanding.
+        """
+        stamp_ns = self.predictor.measured_ns
+        before = self.timeline.agreeing
+        acts = self.timeline.acts_on(stamp_ns)
+        if self.timeline.agreeing != before:
+            if acts:
+                self.get_logger().info(bridge.agreement_message(stamp_ns, now_ns))
+            else:
+                self.get_logger().warn(bridge.mismatch_message(
+                    stamp_ns, now_ns, self.timeline.tolerance_ns, self.sim_time))
+                if self._active:
+                    self._brake()
+        return acts
+
+    # --- control --------------------------------------------------------------------------
+    def _on_tick(self, now: int, dt: float) -> None:
         fresh = self._cmd_ns is not None and now - self._cmd_ns <= self.timeout_ns
-        x = self._predicted_state(now) if self.interface == 'effort' else self._x
-        twist = np.array(self.model.body_twist(x, self._u if self.controller.kinematic
-                                               else None))
+        if self.predictor.x is None:
+            if fresh and now - self.timeline.jumped_to_ns > self.timeline.tolerance_ns:
+                self._warn(f'cmd_vel: no robot_state on {self._state_sub.topic_name} yet: is '
+                           'a simulator running in this namespace? Not commanding')
+            return
+        if not self._on_timeline(now) or dt <= 0.0:
+            return
+        x = self.predictor.predict(now) if self.interface == 'effort' else self.predictor.x
+        twist = np.array(self.model.body_twist(x, self._u if self.model.kinematic else None))
         if fresh and not self._active:  # (re)start from where the robot is
             self.reference.reset(twist * self.controller.controllable)
             self.controller.reset()
@@ -223,19 +252,30 @@ class CmdVelBridge(Node):
                 (float(v) for v in self.reference.value)
             self._pub_limited.publish(out)
 
-    def _publish_velocity(self, now_ns: int) -> None:
+    def _brake(self) -> None:
+        """One zero command, stamped zero ("now" for the simulator, whatever its timeline)."""
+        self._u = np.zeros(len(self.model.input_names))
+        self.reference.reset(np.zeros(3))
+        self._active = False
+        if self.interface == 'velocity':
+            self._publish_velocity(self.timeline.now_ns, stamped=False)
+        else:
+            self._publish(self.timeline.now_ns, stamped=False)
+
+    def _publish_velocity(self, now_ns: int, stamped: bool = True) -> None:
         """Wheel speeds of the reference twist (inverse kinematics) for the velocity servo."""
         msg = JointState(name=list(self.joints),
                          velocity=self.model.inverse_kinematics(self.reference.value).tolist())
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(now_ns, 1_000_000_000)
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(now_ns if stamped else 0,
+                                                                1_000_000_000)
         self._pub_velocity.publish(msg)
 
-    def _publish(self, now_ns: int) -> None:
-        self._sent.append((now_ns, self._u))
-        while self._sent and self._sent[0][0] < now_ns - 200_000_000:  # keep 0.2 s
-            self._sent.popleft()
+    def _publish(self, now_ns: int, stamped: bool = True) -> None:
+        """Send ``_u``, sent at ``now_ns``; stamped with it, or zero ("now" on arrival)."""
+        self.predictor.record(now_ns, self._u)
         msg = WheelCommand(mode=self.mode, values=self._u.tolist())
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(now_ns, 1_000_000_000)
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(now_ns if stamped else 0,
+                                                                1_000_000_000)
         self._pub.publish(msg)
 
 

@@ -117,7 +117,8 @@ class SimulatorNode(Node):
         self._truth_msg = conv.odometry_message(self.world_frame, self.base_frame, [0.0] * 6,
                                                 [0.0] * 6)
         self._tf_msg = TFMessage(transforms=[conv.transform_from_odometry(self._odom_msg)])
-        self._pub_clock = self.create_publisher(Clock, '/clock', 10)
+        self._pub_clock = self.create_publisher(Clock, '/clock', 10) if self.publish_clock \
+            else None
         self._pub_odom = self.create_publisher(Odometry, 'odom', 10)
         self._pub_truth = self.create_publisher(Odometry, 'ground_truth', 10)
         self._pub_joints = self.create_publisher(JointState, 'joint_states', 10)
