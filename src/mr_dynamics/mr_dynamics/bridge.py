@@ -30,6 +30,7 @@ import numpy as np
 from . import integrators
 from .control import AXES, AxisLimits, default_gain, with_default_acceleration
 from .models.base import FloatArray, Model
+from .node_params import flag, names, text
 from .params import choice, param, ParamsBase
 
 MAX_RATE = 10_000.0
@@ -54,6 +55,17 @@ class BridgeParams(ParamsBase):
     """The bridge's scalar parameters (per-axis limits and gains: :func:`axis_settings`)."""
 
     SECTION = 'cmd_vel_bridge'
+    robot_file: str = text('', 'robot YAML read when no model.* parameters are given '
+                           '(empty: the installed diff_drive.yaml)')
+    joints: tuple[str, ...] = names('wheel joint names in the model\'s wheel order (empty: '
+                                    'the model\'s names)')
+    enable_stamped_cmd_vel: bool = flag(False, 'cmd_vel is geometry_msgs/TwistStamped '
+                                        '(diff_drive_controller style) instead of Twist')
+    joint_commands_topic: str = text('/robot_joint_commands', 'where velocity commands go '
+                                     '(command_interface: velocity)')
+    publish_limited_velocity: bool = flag(False, 'publish the limited reference twist on '
+                                          'cmd_vel_out at every tick (as diff_drive_controller '
+                                          'does)')
     rate: float = param(1000.0, 'Hz', 'wheel command rate, of sim time', gt=0.0, le=MAX_RATE)
     cmd_vel_timeout: float = param(0.5, 's', 'past it (sim time) the bridge brakes to zero '
                                    'velocity, then stops commanding once stopped', gt=0.0)
@@ -114,6 +126,15 @@ _CHECKS: dict[str, Callable[[float], bool]] = {
     '<= 0': lambda value: value <= 0.0,
     '>= 0 and finite': lambda value: math.isfinite(value) and value >= 0.0,
 }
+
+
+AXIS_PREFIXES = tuple(f'{axis}.' for axis in AXES)
+
+
+def unknown_axis_parameters(given: Sequence[str]) -> list[str]:
+    """The names under an axis prefix (``linear.x.``) that are no per-axis parameter."""
+    return sorted(name for name in given if name.startswith(AXIS_PREFIXES)
+                  and name.split('.', 2)[2] not in AXIS_PARAMETERS)
 
 
 def axis_unit(key: str, axis: int) -> str:

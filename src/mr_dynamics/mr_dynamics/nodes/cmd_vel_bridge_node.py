@@ -17,11 +17,11 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from .. import bridge
+from .. import bridge, config
 from ..control import AXES, InverseDynamicsController, reachable_velocity, TwistReference
-from ..params import describe
+from ..config import ConfigError
 from ..ros import conversions as conv
-from ..ros.params import declare, model_from_node
+from ..ros.params import declare_read_only, model_from_node, node_parameters
 from ..ros.runner import run
 
 ABSURD = 1e3  # |cmd_vel| components beyond this [m/s, rad/s] are rejected as garbage
@@ -32,16 +32,19 @@ GRAPH_CHECK_PERIOD = 1.0  # cmd_vel publishers' types are checked this often [s,
 class CmdVelBridge(Node):
     """Inverse-dynamics velocity controller between cmd_vel and the simulator's wheels."""
 
-    def __init__(self, args: list[str] | None = None) -> None:
-        super().__init__('cmd_vel_bridge', automatically_declare_parameters_from_overrides=True)
-        model, self.joints, _ = model_from_node(self, args)
+    def __init__(self, args: list[str] | None = None, **node_options: Any) -> None:
+        """``node_options`` go to rclpy's Node (e.g. ``context``, ``parameter_overrides``)."""
+        super().__init__('cmd_vel_bridge', automatically_declare_parameters_from_overrides=True,
+                         **node_options)
+        p = node_parameters(self, bridge.BridgeParams, args,
+                            other_prefixes=('model.', *bridge.AXIS_PREFIXES))
+        unknown = bridge.unknown_axis_parameters(list(self.get_parameters_by_prefix('')))
+        if unknown:
+            raise ConfigError(f'unknown parameter(s) {", ".join(unknown)}; per axis: '
+                              f'{", ".join(bridge.AXIS_PARAMETERS)}')
+        model, self.joints, source = model_from_node(self, args, p.robot_file, p.joints)
         self.model = model
-        p = bridge.BridgeParams(**{
-            row['name']: declare(self, row['name'], row['default'],
-                                 f'{row["description"]}; {row["range"]}')
-            for row in describe(bridge.BridgeParams)})
-        self.stamped = declare(self, 'enable_stamped_cmd_vel', False, 'cmd_vel is '
-                               'TwistStamped (diff_drive_controller style) instead of Twist')
+        self.stamped = p.enable_stamped_cmd_vel
         axes = [self._axis_settings(i) for i in range(len(AXES))]
         self.controller = InverseDynamicsController(model, [a.gain for a in axes],
                                                     [a.integral_gain for a in axes])
@@ -64,13 +67,10 @@ class CmdVelBridge(Node):
         self._new_state = True
         self._last_warned: dict[str, float] = {}
         self._warned_publishers: set[tuple[str, str]] = set()
-        self._pub_velocity = self.create_publisher(JointState, declare(
-            self, 'joint_commands_topic', '/robot_joint_commands', 'where velocity commands '
-            'go (command_interface: velocity)'), 10)
+        self._pub_velocity = self.create_publisher(JointState, p.joint_commands_topic, 10)
         self._pub = self.create_publisher(WheelCommand, 'wheel_commands', 10)
-        self._pub_limited = (self.create_publisher(TwistStamped, 'cmd_vel_out', 10) if declare(
-            self, 'publish_limited_velocity', False, 'publish the limited reference twist on '
-            'cmd_vel_out at every tick (as diff_drive_controller does)') else None)
+        self._pub_limited = (self.create_publisher(TwistStamped, 'cmd_vel_out', 10)
+                             if p.publish_limited_velocity else None)
         msg_type = TwistStamped if self.stamped else Twist
         self._cmd_sub = self.create_subscription(msg_type, 'cmd_vel', self._on_cmd_vel, 10)
         self._state_sub = self.create_subscription(RobotState, 'robot_state', self._on_state, 10)
@@ -88,7 +88,9 @@ class CmdVelBridge(Node):
         self.create_timer(GRAPH_CHECK_PERIOD, self._check_cmd_vel_publishers)
         controlled = [a for a, ok in zip(AXES, self.controller.controllable) if ok]
         self.get_logger().info(
-            f'{model.kind}: cmd_vel ({msg_type.__name__}) -> wheel_commands '
+            f'{model.kind} from {source}; parameters that differ from the {model.kind} defaults: '
+            f'{", ".join(config.non_defaults(model.params)) or "none"}; '
+            f'cmd_vel ({msg_type.__name__}) -> wheel_commands '
             f'[{"V" if self.mode == WheelCommand.VOLTAGE else "N·m"}] at {p.rate:g} Hz; '
             f'controls {", ".join(controlled)}; gains '
             f'{np.round([a.gain for a in axes], 2).tolist()} 1/s; velocity limits '
@@ -99,8 +101,9 @@ class CmdVelBridge(Node):
         name = AXES[axis]
         values = {}
         for key, (description, requirement) in bridge.AXIS_PARAMETERS.items():
-            values[key] = declare(self, f'{name}.{key}', math.nan, f'{name} {description} '
-                                  f'[{bridge.axis_unit(key, axis)}], {requirement} or NaN')
+            values[key] = declare_read_only(
+                self, f'{name}.{key}', math.nan, f'{name} {description} '
+                f'[{bridge.axis_unit(key, axis)}], {requirement} or NaN')
         return bridge.axis_settings(self.model, axis, values, reachable_velocity(self.model, axis))
 
     # --- inputs ---------------------------------------------------------------------------

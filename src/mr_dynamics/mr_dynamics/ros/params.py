@@ -30,6 +30,17 @@ def declare(node: Node, name: str, default: Any, description: str) -> Any:
     return node.get_parameter(name).value
 
 
+def declare_read_only(node: Node, name: str, default: Any, description: str) -> Any:
+    """Declare ``name`` read-only, with the value given (params file, ``-p``) or ``default``;
+    return the value."""
+    value = node.get_parameter(name).value if node.has_parameter(name) else default
+    if node.has_parameter(name):
+        node.undeclare_parameter(name)
+    node.declare_parameter(name, value, ParameterDescriptor(description=description,
+                                                            read_only=True))
+    return value
+
+
 def nested_parameters(node: Node, prefix: str) -> dict[str, Any]:
     """Parameters under ``prefix.`` as a nested dict (``model.motor.gear_ratio`` -> nested)."""
     flat = {name: param.value for name, param in node.get_parameters_by_prefix(prefix).items()}
