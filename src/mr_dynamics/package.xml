@@ -4,8 +4,9 @@
   <name>mr_dynamics</name>
   <version>0.1.0</version>
   <description>
-    Rigid-body dynamics of wheeled mobile robots (differential drive, slip, car-like, omni,
-    mecanum, one-wheel) as a pure-Python model library and ROS 2 simulator nodes.
+    Rigid-body dynamics of wheeled mobile robots (differential drive, with slip, car-like,
+    three-wheel omnidirectional, mecanum, unicycle, first-order velocity) as a pure-Python model
+    library and ROS 2 simulator and cmd_vel bridge nodes.
   </description>
   <maintainer email="dev@example.com">mr_dynamics developers</maintainer>
   <license>Apache-2.0</license>
