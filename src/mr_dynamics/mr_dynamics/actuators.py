@@ -1,6 +1,7 @@
 # Copyright 2026 mr_dynamics developers
 # SPDX-License-Identifier: Apache-2.0
-"""Wheel actuators shared by every wheeled model: ideal torque source or geared DC motor.
+"""
+Wheel actuators shared by every wheeled model: ideal torque source or geared DC motor.
 
 An actuator turns the model inputs ``u`` (one per wheel) and the wheel rates ``w`` [rad/s] into
 wheel torques [N·m] at the axle, after the gearbox, and may carry states of its own. It owns
@@ -115,7 +116,7 @@ class TorqueActuator:
         return [min(max(ui, -lim), lim) for ui in u], []
 
     def inputs_for_torques(self, tau: Sequence[float], w: Sequence[float]) -> list[float]:
-        """Inputs that apply the wheel torques ``tau`` (unsaturated): the torques."""
+        """Return the inputs that apply the wheel torques ``tau`` (unsaturated): the torques."""
         return list(tau)
 
     def steady_state(self, u: Sequence[float], w: Sequence[float]) -> list[float]:
@@ -193,8 +194,12 @@ class DCMotorActuator:
         return tau, di
 
     def inputs_for_torques(self, tau: Sequence[float], w: Sequence[float]) -> list[float]:
-        """Voltages [V] that apply the wheel torques ``tau`` at rates ``w`` through the
-        quasi-static current (the exact inverse of :meth:`torques` for L = 0; unsaturated)."""
+        """
+        Return the voltages [V] that apply the wheel torques ``tau`` at rates ``w``.
+
+        Through the quasi-static current: the exact inverse of :meth:`torques` for L = 0;
+        unsaturated.
+        """
         r, emf = self.params.armature_resistance, self.emf_per_wheel_speed
         volts = []
         for t, wi in zip(tau, w):
@@ -204,7 +209,7 @@ class DCMotorActuator:
         return volts
 
     def steady_state(self, u: Sequence[float], w: Sequence[float]) -> list[float]:
-        """Current states [A] at steady state for voltages ``u`` at wheel rates ``w``."""
+        """Return the steady-state currents [A] for voltages ``u`` at wheel rates ``w``."""
         if not self.dynamic_current:
             return []
         r, emf = self.params.armature_resistance, self.emf_per_wheel_speed
@@ -216,7 +221,8 @@ class DCMotorActuator:
 
     def power(self, u: Sequence[float], w: Sequence[float],
               s: Sequence[float]) -> tuple[float, float]:
-        """(electrical power supplied, power lost in windings, gear and rotor damping) [W].
+        """
+        (electrical power supplied, power lost in windings, gear and rotor damping) [W].
 
         Loss = V i - τ ω - d(½ L i²)/dt = R i² + K_e N ω i - τ ω, never negative.
         """
@@ -240,7 +246,7 @@ Actuator = TorqueActuator | DCMotorActuator
 
 def make_actuator(kind: str, torque_params: TorqueActuatorParams, motor: DCMotorParams,
                   labels: Sequence[str]) -> Actuator:
-    """The actuator called ``kind`` for wheels ``labels``."""
+    """Make the actuator called ``kind`` for wheels ``labels``."""
     if kind == 'torque':
         return TorqueActuator(torque_params, labels)
     if kind == 'dc_motor':

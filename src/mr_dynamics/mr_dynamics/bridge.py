@@ -1,6 +1,7 @@
 # Copyright 2026 mr_dynamics developers
 # SPDX-License-Identifier: Apache-2.0
-"""The cmd_vel bridge's logic without ROS: parameters, sim-time bookkeeping, state prediction.
+"""
+The cmd_vel bridge's logic without ROS: parameters, sim-time bookkeeping, state prediction.
 
 The bridge (``nodes/cmd_vel_bridge_node.py``) ticks on a clock (``/clock`` on sim time) and
 acts on the simulator's ``robot_state``. Both carry sim time, and both can go wrong:
@@ -57,8 +58,8 @@ class BridgeParams(ParamsBase):
     SECTION = 'cmd_vel_bridge'
     robot_file: str = text('', 'robot YAML read when no model.* parameters are given '
                            '(empty: the installed diff_drive.yaml)')
-    joints: tuple[str, ...] = names('wheel joint names in the model\'s wheel order (empty: '
-                                    'the model\'s names)')
+    joints: tuple[str, ...] = names("wheel joint names in the model's wheel order (empty: "
+                                    "the model's names)")
     enable_stamped_cmd_vel: bool = flag(False, 'cmd_vel is geometry_msgs/TwistStamped '
                                         '(diff_drive_controller style) instead of Twist')
     joint_commands_topic: str = text('/robot_joint_commands', 'where velocity commands go '
@@ -132,7 +133,7 @@ AXIS_PREFIXES = tuple(f'{axis}.' for axis in AXES)
 
 
 def unknown_axis_parameters(given: Sequence[str]) -> list[str]:
-    """The names under an axis prefix (``linear.x.``) that are no per-axis parameter."""
+    """Return the names under an axis prefix (``linear.x.``) that are no per-axis parameter."""
     return sorted(name for name in given if name.startswith(AXIS_PREFIXES)
                   and name.split('.', 2)[2] not in AXIS_PARAMETERS)
 
@@ -161,7 +162,8 @@ def _checked(axis: int, key: str, value: Any) -> float:
 
 def axis_settings(model: Model[Any], axis: int, values: Mapping[str, Any],
                   reachable: float) -> AxisSettings:
-    """Return the checked limits and gains of twist axis ``axis``, defaults filled in.
+    """
+    Return the checked limits and gains of twist axis ``axis``, defaults filled in.
 
     ``values`` are the user's, by AXIS_PARAMETERS name (NaN: unset). Unset velocity limits are
     ±``reachable``, the steady speed the actuators sustain on the axis (inf: none).
@@ -199,7 +201,8 @@ class ClockEvent(enum.Enum):
 
 
 class Timeline:
-    """The bridge's sim-time bookkeeping: tick schedule, jumps back and robot_state stamps.
+    """
+    The bridge's sim-time bookkeeping: tick schedule, jumps back and robot_state stamps.
 
     Times are integer nanoseconds of the clock the bridge ticks on.
     """
@@ -245,7 +248,8 @@ class Timeline:
 
     @property
     def steady(self) -> bool:
-        """Whether the clock runs steadily.
+        """
+        Whether the clock runs steadily.
 
         False after two jumps back in quick succession (two clocks), until the clock has run on
         for STEADY_READINGS readings.
@@ -257,7 +261,8 @@ class Timeline:
         return abs(stamp_ns - self.now_ns) <= self.tolerance_ns
 
     def acts_on(self, stamp_ns: int) -> bool:
-        """Whether to act now on a robot_state stamped ``stamp_ns``: whether it agrees.
+        """
+        Whether to act now on a robot_state stamped ``stamp_ns``: whether it agrees.
 
         Updates ``agreeing``, which turns false only once a disagreement has lasted the
         tolerance, so that one stale message (at start-up, in flight) is skipped, not reported.
@@ -272,7 +277,8 @@ class Timeline:
         return False
 
     def from_before_jump(self, stamp_ns: int) -> bool:
-        """Whether a robot_state stamp [ns] is one still in flight from before the last jump.
+        """
+        Whether a robot_state stamp [ns] is one still in flight from before the last jump.
 
         Such a stamp is ahead of the clock but not beyond the old one, within a tolerance of
         the jump.
@@ -284,7 +290,8 @@ class Timeline:
 
 
 class StatePredictor:
-    """The robot's state at a sim time, predicted from the last measured one.
+    """
+    The robot's state at a sim time, predicted from the last measured one.
 
     The measured state is advanced by replaying the inputs sent (each applied ``delay_ns``
     after sending) through the model, in steps of at most 1 ms. ``history_ns`` is the longest

@@ -1,6 +1,7 @@
 # Copyright 2026 mr_dynamics developers
 # SPDX-License-Identifier: Apache-2.0
-"""Robot parameter files (ROS 2 ``--params-file`` YAML) to models, without ROS.
+"""
+Robot parameter files (ROS 2 ``--params-file`` YAML) to models, without ROS.
 
 A robot file holds one ``ros__parameters`` section (under ``/**`` or a node name) with a
 ``model`` mapping (``kind`` plus the kind's parameters, nested ones as mappings) and the
@@ -23,7 +24,7 @@ class ConfigError(ValueError):
 
 
 def ros_parameters(path: str | os.PathLike[str]) -> dict[str, Any]:
-    """The first ``ros__parameters`` mapping of a params file."""
+    """Return the first ``ros__parameters`` mapping of a params file."""
     try:
         with open(path, encoding='utf-8') as stream:
             document = yaml.safe_load(stream)
@@ -38,7 +39,7 @@ def ros_parameters(path: str | os.PathLike[str]) -> dict[str, Any]:
 
 
 def model_from_parameters(values: Mapping[str, Any], source: str = 'parameters'
-                          ) -> models.Model:
+                          ) -> models.Model[Any]:
     """Build the model from a ``model`` mapping (``kind`` + parameters)."""
     spec = dict(values)
     kind = spec.pop('kind', None)
@@ -51,8 +52,9 @@ def model_from_parameters(values: Mapping[str, Any], source: str = 'parameters'
         raise ConfigError(f'{source}: model: {err}') from None
 
 
-def joints_for(model: models.Model, joints: Any, source: str = 'parameters') -> tuple[str, ...]:
-    """Validated wheel joint names (default: the model's), one per wheel."""
+def joints_for(model: models.Model[Any], joints: Any, source: str = 'parameters'
+               ) -> tuple[str, ...]:
+    """Return the validated wheel joint names (default: the model's), one per wheel."""
     if joints in (None, [], ()):
         return model.wheel_joint_names
     names = tuple(joints)
@@ -64,7 +66,7 @@ def joints_for(model: models.Model, joints: Any, source: str = 'parameters') -> 
     return names
 
 
-def load_robot(path: str | os.PathLike[str]) -> tuple[models.Model, tuple[str, ...]]:
+def load_robot(path: str | os.PathLike[str]) -> tuple[models.Model[Any], tuple[str, ...]]:
     """(model, wheel joint names) from a robot file; ConfigError naming file and field."""
     values = ros_parameters(path)
     spec = values.get('model')

@@ -1,6 +1,7 @@
 # Copyright 2026 mr_dynamics developers
 # SPDX-License-Identifier: Apache-2.0
-"""Model-based velocity control: body-twist references to wheel inputs (no ROS).
+"""
+Model-based velocity control: body-twist references to wheel inputs (no ROS).
 
 The controller inverts the body-frame model (course module; reference §8.9). Every wheeled
 model's twist rate is affine in its wheel torques (its *efforts*, see
@@ -94,8 +95,11 @@ class Steerable(Protocol):
 
 
 def control_model(model: Model[Any]) -> tuple[Model[Any], list[int]]:
-    """The model the controller inverts, and which states of ``model`` are its states: the
-    model's no-slip equivalent where it declares one, else the model itself."""
+    """
+    Return the model the controller inverts, and which states of ``model`` are its states.
+
+    That is the model's no-slip equivalent where it declares one, else the model itself.
+    """
     equivalent = model.no_slip_equivalent()
     if equivalent is None:
         return model, list(range(len(model.state_names)))
@@ -117,7 +121,7 @@ class InverseDynamicsController:
         self.integral = np.zeros(3)
         self.saturated = False
         self.unreachable = False
-        self._pinv: FloatArray | None = None
+        self._pinv: npt.NDArray[np.floating[Any]] | None = None
         # Car-like robots steer: the yaw rate goes to the steering command through the bicycle
         # geometry, the affine inverse only drives the speed with the remaining inputs.
         self.steering = model.steering_input
@@ -137,11 +141,11 @@ class InverseDynamicsController:
         return np.asarray(np.any(np.abs(a) > 1e-12, axis=1))
 
     def inverse_state(self, x: FloatArray) -> FloatArray:
-        """The state of the inverted model that corresponds to the robot state ``x``."""
+        """Return the state of the inverted model that corresponds to the robot state ``x``."""
         return np.asarray(x, dtype=float)[self._indices]
 
     def affine(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """(A, c) with twist_rate_for_effort(x, e) = A e + c at state ``x`` of the inverse."""
+        """Return (A, c): twist_rate_for_effort(x, e) = A e + c at the inverse's state ``x``."""
         n = len(self.inverse.input_names)
         zero = np.zeros(n)
         c = np.array(self.inverse.twist_rate_for_effort(x, zero))
@@ -157,7 +161,8 @@ class InverseDynamicsController:
         self.integral = np.zeros(3)
 
     def update_matrix(self, x: FloatArray) -> None:
-        """Re-linearise at the robot state ``x``: cache the pseudo-inverse of A.
+        """
+        Re-linearise at the robot state ``x``: cache the pseudo-inverse of A.
 
         A is the effort-to-twist-rate map. It depends on the state only through the geometry
         (not at all for the diff drive), so callers refresh it when a new measured state
@@ -168,7 +173,8 @@ class InverseDynamicsController:
 
     def inputs_for_rate(self, x: FloatArray, rate: Sequence[float],
                         fresh_matrix: bool = True) -> FloatArray:
-        """Minimum-norm efforts giving twist rate ``rate`` on the controllable axes, as inputs.
+        """
+        Minimum-norm efforts giving twist rate ``rate`` on the controllable axes, as inputs.
 
         ``fresh_matrix=False`` reuses the A of the last :meth:`update_matrix` and evaluates
         only the drift c(x) (one model evaluation instead of n + 1).
@@ -220,7 +226,7 @@ def _common_scale(u: FloatArray, low: FloatArray, high: FloatArray) -> float:
 
 
 def _extreme_inputs(controller: InverseDynamicsController, axis: int) -> FloatArray | None:
-    """Inputs at their limits pushing the twist along ``axis`` (None: the inputs cannot)."""
+    """Pick inputs at their limits pushing the twist along ``axis`` (None: the inputs cannot)."""
     a, _ = controller.affine(controller.inverse.default_state())
     direction = np.zeros(len(controller.high))
     drive = controller.drive_inputs
@@ -245,10 +251,13 @@ def actuator_authority(model: Model[Any], axis: int) -> float:
 
 
 def reachable_velocity(model: Model[Any], axis: int) -> float:
-    """Steady body speed on twist ``axis`` (0: vx [m/s], 1: vy [m/s], 2: wz [rad/s]) that the
-    input limits sustain against the model's losses, moving on that axis alone: inf if nothing
-    limits it, 0 for an axis the robot cannot move on. A steered robot's yaw rate is the
-    steering limit's at its reachable speed."""
+    """
+    Steady body speed on twist ``axis`` that the input limits sustain against the losses.
+
+    ``axis`` 0: vx [m/s], 1: vy [m/s], 2: wz [rad/s]. The robot moves on that axis alone
+    against the model's losses: inf if nothing limits it, 0 for an axis the robot cannot move
+    on. A steered robot's yaw rate is the steering limit's at its reachable speed.
+    """
     if model.kinematic:
         _, high = model.input_limits()
         return abs(model.body_twist(model.default_state(), high)[axis])
@@ -275,8 +284,11 @@ def _reachable_yaw_rate(model: Steerable, speed: float) -> float:
 
 
 def _largest_true(holds: Callable[[float], bool], limit: float = 1e9) -> float:
-    """Largest s >= 0 with ``holds(s)`` for a condition true from 0 up to a bound: 0 if it fails
-    at 0, inf if it holds up to ``limit``; bisection to 1e-12 relative."""
+    """
+    Largest s >= 0 with ``holds(s)`` for a condition true from 0 up to a bound.
+
+    0 if it fails at 0, inf if it holds up to ``limit``; bisection to 1e-12 relative.
+    """
     if not holds(0.0):
         return 0.0
     high = 1.0
@@ -309,8 +321,11 @@ Nav2's velocity_smoother, which ROS users tune against."""
 
 def with_default_acceleration(limits: AxisLimits, model: Model[Any], axis: int,
                               share: float = 0.5) -> AxisLimits:
-    """``limits`` whose unset (NaN) acceleration is Nav2's default, capped at ``share`` of the
-    actuators' authority (a weak robot gets what it can do, with headroom for feedback).
+    """
+    Return ``limits`` with an unset (NaN) acceleration set to Nav2's default, capped.
+
+    The cap is ``share`` of the actuators' authority (a weak robot gets what it can do, with
+    headroom for feedback).
 
     A finite ramp keeps the feed-forward smooth: a 20 Hz command step then spreads over several
     1 ms ticks, so one late wheel command cannot throw the robot past its reference.

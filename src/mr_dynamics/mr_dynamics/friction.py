@@ -1,6 +1,7 @@
 # Copyright 2026 mr_dynamics developers
 # SPDX-License-Identifier: Apache-2.0
-"""Friction laws and terrain presets (course module §§ friction, terrain; reference §8.3, §8.5).
+"""
+Friction laws and terrain presets (course module §§ friction, terrain; reference §8.3, §8.5).
 
 Every law returns the resisting force (or torque) with the sign of the velocity, so the
 dissipated power is ``law(v) * v >= 0``. The hard sign function makes an ODE discontinuous at
@@ -49,7 +50,7 @@ def stribeck(v: float, coulomb_level: float, static_level: float, stribeck_veloc
 
 def rolling_resistance(v: float, coefficient: float, normal_force: float,
                        eps: float = 0.0) -> float:
-    """Rolling resistance ``C_rr * N * sgn(v)`` [N]."""
+    """Return the rolling resistance ``C_rr * N * sgn(v)`` [N]."""
     return coefficient * normal_force * smooth_sign(v, eps)
 
 
@@ -74,7 +75,7 @@ TERRAINS: dict[str, Terrain] = {
 
 
 def terrain(name: str) -> Terrain:
-    """The preset called ``name``; ValueError listing the presets if unknown."""
+    """Return the preset called ``name``; ValueError listing the presets if unknown."""
     try:
         return TERRAINS[name]
     except KeyError:

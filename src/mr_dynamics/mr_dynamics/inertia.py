@@ -1,6 +1,7 @@
 # Copyright 2026 mr_dynamics developers
 # SPDX-License-Identifier: Apache-2.0
-"""Mass and inertia helpers of the course module (reference §8.1, Example 3.1 lumping).
+"""
+Mass and inertia helpers of the course module (reference §8.1, Example 3.1 lumping).
 
 All inertias in kg·m², masses in kg, lengths in m.
 """
@@ -27,8 +28,11 @@ def reflected_inertia(rotor_inertia: float, gear_ratio: float) -> float:
 
 @dataclasses.dataclass(frozen=True)
 class LumpedDiffDrive:
-    """Lumped parameters of a two-wheel differential drive (the ``diff_drive`` model's inputs:
-    its ``wheel_inertia`` is the bare ``wheel_spin_inertia``, the actuator adds the rotor)."""
+    """
+    Lumped parameters of a two-wheel differential drive (the ``diff_drive`` model's inputs).
+
+    Its ``wheel_inertia`` is the bare ``wheel_spin_inertia``; the actuator adds the rotor.
+    """
 
     mass: float            # whole robot [kg]
     inertia: float         # yaw inertia about the centre of mass G [kg·m²]
@@ -43,7 +47,8 @@ def lump_diff_drive(chassis_mass: float, chassis_inertia: float, chassis_cog_off
                     wheel_mass: float, wheel_spin_inertia: float, wheel_diametral_inertia: float,
                     half_track: float, caster_mass: float = 0.0, caster_offset: float = 0.0,
                     rotor_inertia: float = 0.0, gear_ratio: float = 1.0) -> LumpedDiffDrive:
-    """Lump chassis, two wheels (at ±half_track from Q) and a caster into the model parameters.
+    """
+    Lump chassis, two wheels (at ±half_track from Q) and a caster into the model parameters.
 
     m = m_c + 2 m_w + m_caster; m b = m_c b_c + m_caster L_c;
     I_Q = I_c + m_c b_c² + 2 (m_w a² + I_wd) + m_caster L_c²; I_0 = I_w + N² J_m.

@@ -1,6 +1,7 @@
 # Copyright 2026 mr_dynamics developers
 # SPDX-License-Identifier: Apache-2.0
-"""Fixed-step integrators, kept apart from the models (course module; reference §8.8).
+"""
+Fixed-step integrators, kept apart from the models (course module; reference §8.8).
 
 ``step`` advances one step with the input held constant over it (zero-order hold).
 ``simulate`` repeats it and wraps yaw after each step, exactly as the simulator node does, so
@@ -10,7 +11,7 @@ an offline run and a lockstep run of the node give the same numbers.
 from __future__ import annotations
 
 import math
-from typing import Callable, Union
+from typing import Any, Callable, Union
 
 import numpy as np
 
@@ -18,6 +19,7 @@ from .models.base import FloatArray, Model
 
 METHODS = ('euler', 'rk4')
 InputFunction = Callable[[float, FloatArray], FloatArray]
+ListFunction = Callable[[list[float], list[float]], list[float]]
 
 
 def _euler(f: Callable[[FloatArray, FloatArray], FloatArray], x: FloatArray, u: FloatArray,
@@ -35,11 +37,11 @@ def _rk4(f: Callable[[FloatArray, FloatArray], FloatArray], x: FloatArray, u: Fl
     return x + (dt / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
 
 
-def _euler_list(f: Callable[[list, list], list], x: list, u: list, dt: float) -> list:
+def _euler_list(f: ListFunction, x: list[float], u: list[float], dt: float) -> list[float]:
     return [xi + dt * ki for xi, ki in zip(x, f(x, u))]
 
 
-def _rk4_list(f: Callable[[list, list], list], x: list, u: list, dt: float) -> list:
+def _rk4_list(f: ListFunction, x: list[float], u: list[float], dt: float) -> list[float]:
     half, sixth = 0.5 * dt, dt / 6.0
     k1 = f(x, u)
     k2 = f([a + half * b for a, b in zip(x, k1)], u)
@@ -54,17 +56,21 @@ _LIST_STEPPERS = {'euler': _euler_list, 'rk4': _rk4_list}
 
 
 def stepper(method: str) -> Callable[..., FloatArray]:
-    """The step function of ``method``; ValueError listing the methods if unknown."""
+    """Return the step function of ``method``; ValueError listing the methods if unknown."""
     try:
         return _STEPPERS[method]
     except KeyError:
         raise ValueError(f'method = {method!r}: unknown; valid: {", ".join(METHODS)}') from None
 
 
-def list_stepper(model: Model, method: str) -> Callable[[list, list, float], list]:
-    """``advance(x, u, dt) -> x_next`` on plain lists of floats, through the model's
-    ``f_list`` where it has one (same arithmetic as the array path, several times less
-    overhead for small systems), else through ``f`` on arrays."""
+def list_stepper(model: Model[Any], method: str
+                 ) -> Callable[[list[float], list[float], float], list[float]]:
+    """
+    Return ``advance(x, u, dt) -> x_next`` for ``model`` on plain lists of floats.
+
+    It goes through the model's ``f_list`` where it has one (same arithmetic as the array
+    path, several times less overhead for small systems), else through ``f`` on arrays.
+    """
     stepper(method)  # validates the name
     f_list = getattr(model, 'f_list', None)
     if f_list is None:
@@ -75,17 +81,18 @@ def list_stepper(model: Model, method: str) -> Callable[[list, list, float], lis
     return lambda x, u, dt: list_step(f_list, x, u, dt)
 
 
-def model_stepper(model: Model, method: str) -> Callable[[FloatArray, FloatArray, float],
-                                                         FloatArray]:
+def model_stepper(model: Model[Any], method: str
+                  ) -> Callable[[FloatArray, FloatArray, float], FloatArray]:
     """``advance(x, u, dt) -> x_next`` for ``model`` on arrays (see :func:`list_stepper`)."""
     advance = list_stepper(model, method)
     return lambda x, u, dt: np.array(advance(np.asarray(x, dtype=float).tolist(),
                                              np.asarray(u, dtype=float).tolist(), dt))
 
 
-def step(model: Model | Callable[[FloatArray, FloatArray], FloatArray], x: FloatArray,
+def step(model: Model[Any] | Callable[[FloatArray, FloatArray], FloatArray], x: FloatArray,
          u: FloatArray, dt: float, method: str = 'rk4') -> FloatArray:
-    """State after one step of ``dt`` [s] from ``x`` with ``u`` held; no angle wrapping.
+    """
+    State after one step of ``dt`` [s] from ``x`` with ``u`` held; no angle wrapping.
 
     ``model`` is a :class:`Model` or any ``f(x, u) -> dx/dt``.
     """
@@ -94,9 +101,15 @@ def step(model: Model | Callable[[FloatArray, FloatArray], FloatArray], x: Float
     return stepper(method)(model, np.asarray(x, dtype=float), np.asarray(u, dtype=float), dt)
 
 
-def simulate(model: Model, x0: FloatArray, u: Union[FloatArray, InputFunction], dt: float,
+def _constant_input(u: FloatArray) -> InputFunction:
+    """Make the input function ``u(t, x)`` that always returns ``u``."""
+    return lambda _t, _x: u
+
+
+def simulate(model: Model[Any], x0: FloatArray, u: Union[FloatArray, InputFunction], dt: float,
              t_end: float, method: str = 'rk4') -> tuple[FloatArray, FloatArray]:
-    """Integrate from ``x0`` for ``t_end`` [s] with steps ``dt`` [s].
+    """
+    Integrate from ``x0`` for ``t_end`` [s] with steps ``dt`` [s].
 
     ``u`` is a constant input array or a callable ``u(t, x)`` evaluated at the start of each
     step. Returns ``(t, X)``: times ``k dt`` (k = 0..n, n = round(t_end/dt)) and the states
@@ -112,8 +125,8 @@ def simulate(model: Model, x0: FloatArray, u: Union[FloatArray, InputFunction], 
     if x.shape != (len(model.state_names),):
         raise ValueError(f'x0 has shape {x.shape}; {model.kind} has {len(model.state_names)} '
                          f'states {model.state_names}')
-    u_of = u if callable(u) else (lambda _t, _x, _u=np.asarray(u, dtype=float): _u)
-    t = np.arange(n + 1) * dt
+    u_of = u if callable(u) else _constant_input(np.asarray(u, dtype=float))
+    t = np.arange(n + 1, dtype=float) * dt
     states = np.empty((n + 1, x.size))
     states[0] = x
     for k in range(n):

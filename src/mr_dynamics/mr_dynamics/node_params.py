@@ -1,6 +1,7 @@
 # Copyright 2026 mr_dynamics developers
 # SPDX-License-Identifier: Apache-2.0
-"""The nodes' own parameters: one schema per node, on the model parameters' machinery (no ROS).
+"""
+The nodes' own parameters: one schema per node, on the model parameters' machinery (no ROS).
 
 Each field declares its default, unit, description and allowed values once; ``ros/params.py``
 declares them to ROS from here (description, range, read-only), validation happens in
@@ -30,7 +31,7 @@ def _field(kind: str, default: Any, unit: str, description: str,
 
 
 def flag(default: bool, description: str) -> Any:
-    """A true/false parameter."""
+    """Declare a true/false parameter."""
     def check(where: str, value: Any) -> bool:
         if not isinstance(value, bool):
             raise ValueError(f'{where} = {value!r}: must be true or false')
@@ -39,16 +40,16 @@ def flag(default: bool, description: str) -> Any:
 
 
 def integer(default: int, unit: str, description: str, *, ge: int, le: int) -> Any:
-    """An integer parameter in [ge, le]."""
+    """Declare an integer parameter in [ge, le]."""
     def check(where: str, value: Any) -> int:
-        if isinstance(value, bool) or not isinstance(value, int) or not ge <= value <= le:
+        if not isinstance(value, int) or isinstance(value, bool) or not ge <= value <= le:
             raise ValueError(f'{where} = {value!r}: must be an integer in [{ge}, {le}]')
         return value
     return _field('integer', default, unit, description, check, ge=ge, le=le)
 
 
 def text(default: str, description: str) -> Any:
-    """A string parameter (a topic, a frame, a path)."""
+    """Declare a string parameter (a topic, a frame, a path)."""
     def check(where: str, value: Any) -> str:
         if not isinstance(value, str):
             raise ValueError(f'{where} = {value!r}: must be a string')
@@ -57,7 +58,7 @@ def text(default: str, description: str) -> Any:
 
 
 def names(description: str) -> Any:
-    """A list of distinct non-empty strings (empty: the model's defaults)."""
+    """Declare a list of distinct non-empty strings (empty: the model's defaults)."""
     def check(where: str, value: Any) -> tuple[str, ...]:
         items = tuple(value) if isinstance(value, (list, tuple)) else None
         if items is None or not all(isinstance(v, str) and v for v in items) or \
@@ -69,7 +70,7 @@ def names(description: str) -> Any:
 
 def numbers(default: tuple[float, ...], unit: str, description: str, *,
             ge: float = -math.inf) -> Any:
-    """A fixed-length list of finite numbers, each >= ``ge``."""
+    """Declare a fixed-length list of finite numbers, each >= ``ge``."""
     length = len(default)
 
     def check(where: str, value: Any) -> tuple[float, ...]:
@@ -94,11 +95,11 @@ class SimulatorParams(ParamsBase):
     SECTION = 'simulator'
     robot_file: str = text('', 'robot YAML read when no model.* parameters are given '
                            '(empty: the installed diff_drive.yaml)')
-    joints: tuple[str, ...] = names('wheel joint names in the model\'s wheel order (empty: '
-                                    'the model\'s names)')
+    joints: tuple[str, ...] = names("wheel joint names in the model's wheel order (empty: "
+                                    "the model's names)")
     dt: float = param(0.001, 's', 'integration step', gt=0.0)
     integrator: str = choice('rk4', METHODS, 'integration method')
-    unstable_dt: str = choice('error', ('error', 'warn'), 'a dt beyond the integrator\'s '
+    unstable_dt: str = choice('error', ('error', 'warn'), "a dt beyond the integrator's "
                               'stability limit for this robot: refuse to start, or warn')
     mode: str = choice('realtime', MODES, 'realtime: paced on wall time; fast: as fast as '
                        'possible; lockstep: paused, advanced by the step service')

@@ -1,6 +1,7 @@
 # Copyright 2026 mr_dynamics developers
 # SPDX-License-Identifier: Apache-2.0
-"""Wheel-encoder dead reckoning, computed as a real robot's odometry is (no ROS).
+"""
+Wheel-encoder dead reckoning, computed as a real robot's odometry is (no ROS).
 
 Each update takes the wheel (and steering) angles, maps them through the model's no-slip encoder
 model (``Model.odometry_increment``) to a body-frame motion (ds_x, ds_y, dyaw) and composes it
@@ -11,7 +12,7 @@ diff_drive_controller's ``integrateExact``. When the model slips, odometry drift
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -21,12 +22,12 @@ from .models.base import FloatArray, Model, wrap_angle
 class EncoderOdometry:
     """Pose (x, y, yaw) in the odom frame and body twist from encoder readings."""
 
-    def __init__(self, model: Model, wheel_positions: Sequence[float],
+    def __init__(self, model: Model[Any], wheel_positions: FloatArray | Sequence[float],
                  pose: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
         self.model = model
         self.reset(wheel_positions, pose)
 
-    def reset(self, wheel_positions: Sequence[float],
+    def reset(self, wheel_positions: FloatArray | Sequence[float],
               pose: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
         """Restart from ``pose`` with the current encoder readings as reference."""
         self.x, self.y, self.yaw = (float(p) for p in pose)
@@ -34,8 +35,11 @@ class EncoderOdometry:
         self.twist: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def update(self, wheel_positions: FloatArray, dt: float = 0.0) -> None:
-        """Integrate the motion since the previous readings [rad] taken ``dt`` [s] ago; the
-        twist (:attr:`twist`) is that motion over ``dt``, as a robot's odometry computes it."""
+        """
+        Integrate the motion since the previous readings [rad] taken ``dt`` [s] ago.
+
+        The twist (:attr:`twist`) is that motion over ``dt``, as a robot's odometry computes it.
+        """
         current = np.array(wheel_positions, dtype=float)
         dx, dy, dyaw = self.model.odometry_increment(self._last, current)
         self._last = current

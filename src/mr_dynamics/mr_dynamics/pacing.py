@@ -14,7 +14,8 @@ STEP_CHUNK = 1000
 
 
 class RealtimePacer:
-    """Absolute wall deadlines ``t0 + k·period`` (no drift), with overrun counting.
+    """
+    Absolute wall deadlines ``t0 + k·period`` (no drift), with overrun counting.
 
     A step finished more than one period after its deadline is an overrun; far behind (more
     than ``reanchor_after`` periods, e.g. after a suspend) the schedule restarts from now
@@ -56,7 +57,8 @@ class Follow:
 
 
 def follow(clock_ns: int, sim_ns: int | None, dt_ns: int, max_lag_ns: int) -> Follow:
-    """Steps that bring a simulation at ``sim_ns`` (None: not started) up to ``clock_ns``.
+    """
+    Plan the steps that bring a simulation at ``sim_ns`` (None: not started) to ``clock_ns``.
 
     The simulation never runs ahead of the clock: it takes the whole steps that fit. It jumps
     (re-anchors at the clock) when it has no timeline yet, when the clock went back (another

@@ -1,6 +1,7 @@
 # Copyright 2026 mr_dynamics developers
 # SPDX-License-Identifier: Apache-2.0
-"""Validated, frozen parameter dataclasses: one source of truth for defaults, units and bounds.
+"""
+Validated, frozen parameter dataclasses: one source of truth for defaults, units and bounds.
 
 A field is declared with :func:`param` (a number with a unit, a description and bounds, in the
 spirit of generate_parameter_library's ``gt<>``/``bounds<>`` validators), :func:`choice` (a string
@@ -43,7 +44,8 @@ def choice(default: str, choices: tuple[str, ...], description: str) -> Any:
 
 
 def nested(cls: type[ParamsBase], description: str, **defaults: Any) -> Any:
-    """Declare a field holding another parameter dataclass (a dict is converted on init).
+    """
+    Declare a field holding another parameter dataclass (a dict is converted on init).
 
     ``defaults`` override the nested class's own defaults for this owner (a kind's drivetrain),
     also when a partial dict is given.
@@ -166,8 +168,12 @@ def _as_nested(owner: str, name: str, value: Any, meta: Mapping[str, Any]) -> An
 
 
 def ordered_fields(cls: type[ParamsBase]) -> list[dataclasses.Field[Any]]:
-    """The fields for listings: the class's own numbers, then inherited numbers, then choices
-    and nested sections (dataclasses put inherited fields first)."""
+    """
+    Return the fields of ``cls`` in the order listings show them.
+
+    The class's own numbers first, then inherited numbers, then choices and nested sections
+    (dataclasses put inherited fields first).
+    """
     own = list(vars(cls).get('__annotations__', {}))
 
     def rank(f: dataclasses.Field[Any]) -> tuple[int, int]:
@@ -182,8 +188,8 @@ def describe(cls: type[ParamsBase]) -> list[dict[str, Any]]:
     rows = []
     for fld in ordered_fields(cls):
         meta = fld.metadata
-        default = (fld.default if fld.default is not dataclasses.MISSING
-                   else fld.default_factory())
+        default = (fld.default_factory() if fld.default_factory is not dataclasses.MISSING
+                   else fld.default)
         rng = (_range_text(meta) if meta.get('kind') == 'number' else
                f'{meta["length"]} numbers' if meta.get('kind') == 'vector'
                else ' | '.join(meta.get('choices', ())))

@@ -1,6 +1,7 @@
 # Copyright 2026 mr_dynamics developers
 # SPDX-License-Identifier: Apache-2.0
-"""A fixed-step simulation of one robot: held command, timeout, odometry, faults (no ROS).
+"""
+A fixed-step simulation of one robot: held command, timeout, odometry, faults (no ROS).
 
 Sim time is exactly ``anchor + step * dt`` in integer nanoseconds. The command is held between
 updates (zero-order hold) and applied from the next step; once older than ``command_timeout``
@@ -11,7 +12,7 @@ physical bound, is not kept: the simulation stops in a fault until :meth:`reset`
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -29,7 +30,8 @@ TIMEOUT_BEHAVIORS = ('brake', 'coast')
 
 
 class Simulation:
-    """State, clock and command of one simulated robot.
+    """
+    State, clock and command of one simulated robot.
 
     Once the held command is older than ``command_timeout`` the watchdog acts as a motor
     driver's does: ``timeout_behavior='brake'`` stops the wheels within the input limits
@@ -40,8 +42,8 @@ class Simulation:
     as a non-finite one is.
     """
 
-    def __init__(self, model: Model, joint_names: Sequence[str], dt: float, method: str = 'rk4',
-                 command_timeout: float = 0.5,
+    def __init__(self, model: Model[Any], joint_names: Sequence[str], dt: float,
+                 method: str = 'rk4', command_timeout: float = 0.5,
                  initial_pose: tuple[float, float, float] = (0.0, 0.0, 0.0),
                  velocity_servo_gain: float | None = None, odometry_every: int = 1,
                  timeout_behavior: str = 'brake',
@@ -87,7 +89,7 @@ class Simulation:
     # --- time and state -------------------------------------------------------------------
     @property
     def x(self) -> FloatArray:
-        """The state (an array; kept as a list internally, converted once per change)."""
+        """State (an array; kept as a list internally, converted once per change)."""
         if self._x_array is None:
             self._x_array = np.array(self._state)
         return self._x_array
@@ -103,10 +105,13 @@ class Simulation:
         return self.start_ns + self.step_count * self.dt_ns
 
     def anchor(self, time_ns: int) -> None:
-        """Restart the timeline at ``time_ns`` (step count 0), keeping the state; the held
-        command is dropped, since its stamp belongs to the old timeline."""
+        """
+        Restart the timeline at ``time_ns`` (step count 0), keeping the state.
+
+        The held command is dropped, since its stamp belongs to the old timeline.
+        """
         self.start_ns, self.step_count = int(time_ns), 0
-        self.command_time_ns = None
+        self.command_time_ns: int | None = None
 
     def reset(self, reset_time: bool = False) -> None:
         """Back to the initial state; the held command and any fault are cleared."""
@@ -114,7 +119,7 @@ class Simulation:
         if reset_time:
             self.anchor(0)
         self.command = self.zero_input.copy()
-        self.command_time_ns: int | None = None
+        self.command_time_ns = None
         self.velocity_target: FloatArray | None = None
         self.servo.reset()
         self.fault = ''
@@ -133,7 +138,7 @@ class Simulation:
             self.time_ns - self.command_time_ns > self.command_timeout_ns
 
     def applied_input(self) -> FloatArray:
-        """The input the next step applies: the held command, or the watchdog's once stale."""
+        """Return the input the next step applies: the held command, or the watchdog's if stale."""
         if self.command_stale:
             if self.timeout_behavior == 'brake' and self.servo.inputs:
                 return self.servo.brake(self.x)
@@ -192,7 +197,8 @@ class Simulation:
 
     def parse_command(self, values: Sequence[float], names: Sequence[str] = (),
                       source: str = 'command', base: FloatArray | None = None) -> FloatArray:
-        """Input array from values (by name, or in order if ``names`` is empty).
+        """
+        Input array from values (by name, or in order if ``names`` is empty).
 
         Raises CommandError for unknown or repeated names, wrong lengths or non-finite values.
         Named subsets update only those entries of ``base`` (default: the held command).

@@ -1,6 +1,7 @@
 # Copyright 2026 mr_dynamics developers
 # SPDX-License-Identifier: Apache-2.0
-"""Everything the simulator reports about a robot at one step, asked of its model (no ROS).
+"""
+Everything the simulator reports about a robot at one step, asked of its model (no ROS).
 
 The node turns a :class:`RobotSnapshot` into ``mr_dynamics_msgs/RobotState`` field by field;
 each value comes from a member every model declares, never from a state name.
@@ -63,8 +64,8 @@ def take(sim: Simulation) -> RobotSnapshot:
     dc_motor = model.actuator_kind == 'dc_motor'
     return RobotSnapshot(
         time_ns=sim.time_ns, step=sim.step_count, kind=model.kind,
-        position=tuple(position), orientation=tuple(orientation),
-        linear_velocity=tuple(linear), angular_velocity=tuple(angular),
+        position=position, orientation=orientation,
+        linear_velocity=linear, angular_velocity=angular,
         linear_acceleration=(float(rate[0]), float(rate[1]), 0.0),
         angular_acceleration=(0.0, 0.0, float(rate[2])),
         joint_names=sim.joint_names,
@@ -74,7 +75,7 @@ def take(sim: Simulation) -> RobotSnapshot:
         motor_voltage=np.clip(u, sim.low, sim.high)[sim.servo.inputs].tolist() if dc_motor else [],
         motor_current=model.motor_currents(x, u).tolist() if dc_motor else [],
         slip_ratio=list(slip[0]) if slip else [], slip_angle=list(slip[1]) if slip else [],
-        contact_force=[tuple(f) for f in slip[2]] if slip else [],
+        contact_force=list(slip[2]) if slip else [],
         kinetic_energy=float(model.kinetic_energy(x, u)) if finite else math.nan,
         dissipated_power=float(model.power(x, u)[1]) if finite else math.nan,
         state_names=model.state_names, state=x.tolist())

@@ -1,6 +1,7 @@
 # Copyright 2026 mr_dynamics developers
 # SPDX-License-Identifier: Apache-2.0
-"""Fixed-step stability limits of a model, for start-up checks (no ROS).
+"""
+Fixed-step stability limits of a model, for start-up checks (no ROS).
 
 :func:`max_stable_dt` estimates the eigenvalues λ of the Jacobian ∂f/∂x (central differences)
 over the model's operating envelope: at rest and moving at fractions of the speeds the inputs
@@ -53,8 +54,12 @@ def _polynomial(method: str) -> tuple[float, ...]:
 
 
 def envelope(model: Model[Any]) -> list[tuple[FloatArray, FloatArray]]:
-    """(state, input) pairs spanning the operating range: at rest and moving on each twist axis
-    at :data:`SPEED_FRACTIONS` of its reachable speed, both ways, inputs zero and at the limits."""
+    """
+    (state, input) pairs spanning the operating range.
+
+    At rest and moving on each twist axis at :data:`SPEED_FRACTIONS` of its reachable speed,
+    both ways, inputs zero and at the limits.
+    """
     low, high = model.input_limits()
     inputs = [np.zeros(len(high)), np.where(np.isfinite(high), high, 0.0),
               np.where(np.isfinite(low), low, 0.0)]
@@ -73,7 +78,8 @@ def envelope(model: Model[Any]) -> list[tuple[FloatArray, FloatArray]]:
 
 def jacobians(f: Callable[[FloatArray, FloatArray], FloatArray], x: FloatArray,
               u: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Forward- and backward-difference ∂f/∂x at (x, u) (steps h = 1e-7 relative, >= 1e-7).
+    """
+    Forward- and backward-difference ∂f/∂x at (x, u) (steps h = 1e-7 relative, >= 1e-7).
 
     One-sided and clear of x itself (differences between x ± h and x ± 2h), so that on a
     switching surface of f (a gear changing the direction of power flow at zero wheel speed)
@@ -93,8 +99,11 @@ def jacobians(f: Callable[[FloatArray, FloatArray], FloatArray], x: FloatArray,
 
 
 def eigenvalues(model: Model[Any]) -> list[tuple[ComplexArray, FloatArray, FloatArray]]:
-    """Eigenvalues of ∂f/∂x [1/s] (both one-sided Jacobians) at each point (x, u) of
-    :func:`envelope`, with the point."""
+    """
+    Eigenvalues of ∂f/∂x [1/s] (both one-sided Jacobians) at each point (x, u) of the envelope.
+
+    Each comes with its point of :func:`envelope`.
+    """
     found = []
     for x, u in envelope(model):
         values = [np.linalg.eigvals(j) for j in jacobians(model.f, x, u)]
@@ -127,7 +136,8 @@ def stable_step(eigenvalue: complex, method: str) -> float:
 
 def limiting_point(model: Model[Any], method: str, oscillatory: bool = True
                    ) -> tuple[float, FloatArray, FloatArray]:
-    """(largest stable dt [s], state, input) at the envelope point that limits ``method``.
+    """
+    (largest stable dt [s], state, input) at the envelope point that limits ``method``.
 
     ``oscillatory=False`` keeps only the decay rate Re λ of each eigenvalue: the stiffness
     limit, beyond which a decaying mode blows up at once, as opposed to the slow growth a
@@ -144,13 +154,19 @@ def limiting_point(model: Model[Any], method: str, oscillatory: bool = True
 
 
 def max_stable_dt(model: Model[Any], method: str, oscillatory: bool = True) -> float:
-    """Largest fixed step [s] for which ``method`` is stable over the model's envelope
-    (inf when no eigenvalue limits it, e.g. kinematic models); see :func:`limiting_point`."""
+    """
+    Largest fixed step [s] for which ``method`` is stable over the model's envelope.
+
+    inf when no eigenvalue limits it, e.g. kinematic models; see :func:`limiting_point`.
+    """
     return limiting_point(model, method, oscillatory)[0]
 
 
 def speed_bound(model: Model[Any]) -> float:
-    """Bound on every |body twist component| [m/s or rad/s]: :data:`SPEED_MARGIN` times the
-    largest steady speed the input limits sustain on any axis; inf when nothing limits the
-    speed (no losses against the drive)."""
+    """
+    Bound on every |body twist component| [m/s or rad/s].
+
+    :data:`SPEED_MARGIN` times the largest steady speed the input limits sustain on any axis;
+    inf when nothing limits the speed (no losses against the drive).
+    """
     return SPEED_MARGIN * max(reachable_velocity(model, axis) for axis in range(3))

@@ -9,7 +9,8 @@ from typing import Callable
 
 
 class Throttle:
-    """Lets a message through at most once per ``period`` [s] for each key.
+    """
+    Lets a message through at most once per ``period`` [s] for each key.
 
     The key of a message is its text before the first ``' = '`` (the field it names), so a
     flood of bad values for one field logs one line per period, and another field still logs.

@@ -1,6 +1,7 @@
 # Copyright 2026 mr_dynamics developers
 # SPDX-License-Identifier: Apache-2.0
-"""Wheel-speed loop of a motor drive: velocity joint commands and the watchdog brake (no ROS).
+"""
+Wheel-speed loop of a motor drive: velocity joint commands and the watchdog brake (no ROS).
 
 A motor drive with a velocity interface runs a PI loop per wheel,
 ``u = K (ω* - ω) + K_i ∫(ω* - ω) dt + k_ff ω*``, saturated at the input limits. The gains follow
@@ -15,6 +16,7 @@ motors). The brake is the same loop to ω* = 0 without the integral.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -24,15 +26,19 @@ DEFAULT_TIME_CONSTANT = 0.02
 """Closed-loop time constant of the wheel-speed loop [s] (20 dt at 1 kHz)."""
 
 
-def drive_inputs(model: Model) -> list[int]:
-    """Indices of the inputs that drive wheels: every input of an actuated model but its
-    steering command; input k drives wheel joint k (empty for kinds without an actuator)."""
+def drive_inputs(model: Model[Any]) -> list[int]:
+    """
+    Return the indices of the inputs that drive wheels.
+
+    Every input of an actuated model but its steering command; input k drives wheel joint k
+    (empty for kinds without an actuator).
+    """
     if model.actuator_kind == 'none':
         return []
     return [i for i in range(len(model.input_names)) if i != model.steering_input]
 
 
-def wheel_response(model: Model) -> FloatArray:
+def wheel_response(model: Model[Any]) -> FloatArray:
     """b_k = ∂(dω_k/dt)/∂u_k at rest for each drive input k [rad/s² per input unit]."""
     inputs = drive_inputs(model)
     x0 = model.default_state()
@@ -55,7 +61,7 @@ def wheel_response(model: Model) -> FloatArray:
 class WheelServo:
     """PI wheel-speed loop on the drive inputs of ``model``."""
 
-    def __init__(self, model: Model, time_constant: float = DEFAULT_TIME_CONSTANT,
+    def __init__(self, model: Model[Any], time_constant: float = DEFAULT_TIME_CONSTANT,
                  gain: float | None = None) -> None:
         if not (time_constant > 0.0 and math.isfinite(time_constant)):
             raise ValueError(f'velocity_servo_time_constant = {time_constant!r}: must be a '
@@ -84,7 +90,7 @@ class WheelServo:
         self.integral = np.zeros(len(self.inputs))
 
     def command(self, x: FloatArray, target: FloatArray) -> FloatArray:
-        """Inputs holding the wheel speeds at ``target`` [rad/s] (the integral is not advanced)."""
+        """Return inputs holding the wheel speeds at ``target`` [rad/s] (integral not advanced)."""
         return self._inputs(self._unsaturated(x, target))
 
     def integrate(self, x: FloatArray, target: FloatArray, dt: float) -> None:
@@ -99,7 +105,7 @@ class WheelServo:
             self.feedforward * target
 
     def brake(self, x: FloatArray) -> FloatArray:
-        """Inputs that stop the wheels within the input limits (other inputs zero)."""
+        """Return inputs that stop the wheels within the input limits (other inputs zero)."""
         return self._inputs(-self.gains * self._speeds(x))
 
     def _speeds(self, x: FloatArray) -> FloatArray:

@@ -1,6 +1,7 @@
 # Copyright 2026 mr_dynamics developers
 # SPDX-License-Identifier: Apache-2.0
-"""The model library: ``create(kind, **params)`` builds any robot model by name.
+"""
+The model library: ``create(kind, **params)`` builds any robot model by name.
 
 >>> from mr_dynamics import models
 >>> robot = models.create('diff_drive', mass=4.0, wheel_radius=0.05)
@@ -34,7 +35,7 @@ KINDS: tuple[str, ...] = tuple(REGISTRY)
 
 
 def model_class(kind: str) -> type[Model[Any]]:
-    """The class of ``kind``; ValueError listing the valid kinds if unknown."""
+    """Return the class of ``kind``; ValueError listing the valid kinds if unknown."""
     try:
         return REGISTRY[kind]
     except KeyError:
@@ -42,7 +43,8 @@ def model_class(kind: str) -> type[Model[Any]]:
 
 
 def create(kind: str, **params: Any) -> Model[Any]:
-    """Build the model ``kind`` from keyword parameters (nested ones as dicts).
+    """
+    Build the model ``kind`` from keyword parameters (nested ones as dicts).
 
     ``terrain='carpet'`` (any preset of :data:`mr_dynamics.friction.TERRAINS`) fills the
     model's ``rolling_resistance`` and ``friction_coefficient`` fields that are not given.

@@ -5,7 +5,7 @@
 from __future__ import annotations
 
 import dataclasses
-from typing import Any
+from typing import Any, TypedDict, Unpack
 
 from ..actuators import ACTUATORS, DCMotorParams, TorqueActuatorParams
 from ..params import choice, nested, param, ParamsBase
@@ -39,7 +39,16 @@ def motor_field(**defaults: float) -> Any:
                   **defaults)
 
 
-def wheel_inertia_field(default: float, **bounds: float) -> Any:
+class Bounds(TypedDict, total=False):
+    """Bounds of a numeric parameter, as :func:`~mr_dynamics.params.param` takes them."""
+
+    gt: float
+    ge: float
+    lt: float
+    le: float
+
+
+def wheel_inertia_field(default: float, **bounds: Unpack[Bounds]) -> Any:
     """Spin inertia of one bare wheel [kg·m²]; the actuator adds the drivetrain's."""
     return param(default, 'kg·m²', 'spin inertia per wheel, bare wheel I_w (the actuator adds '
                  'its reflected inertia: torque.reflected_inertia or N²·motor.rotor_inertia)',
@@ -48,7 +57,8 @@ def wheel_inertia_field(default: float, **bounds: float) -> Any:
 
 @dataclasses.dataclass(frozen=True)
 class ActuatedParams(ParamsBase):
-    """Base of the wheeled models' parameters: which actuator, its parameters, the wheel.
+    """
+    Base of the wheeled models' parameters: which actuator, its parameters, the wheel.
 
     Each kind redeclares ``wheel_inertia`` with its default; a kind whose drivetrain differs
     from the default motor's redeclares ``torque`` and ``motor`` with its own defaults, so that

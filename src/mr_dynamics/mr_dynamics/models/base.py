@@ -1,6 +1,7 @@
 # Copyright 2026 mr_dynamics developers
 # SPDX-License-Identifier: Apache-2.0
-"""The model protocol shared by every robot kind, and the wheeled-model base with actuators.
+"""
+The model protocol shared by every robot kind, and the wheeled-model base with actuators.
 
 A model is a time-invariant ODE ``dx/dt = f(x, u)`` on flat arrays whose order is fixed by
 ``state_names`` and ``input_names``. Angles are in rad; yaw is integrated unwrapped by ``f`` and
@@ -11,7 +12,7 @@ states: their twist and wheel speeds come from the input, so those methods take 
 from __future__ import annotations
 
 import math
-from typing import Any, ClassVar, Generic, Sequence, TypeVar
+from typing import Any, ClassVar, Generic, Protocol, Sequence, TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -43,7 +44,7 @@ def wrap_angle(angle: float) -> float:
 
 
 def yaw_quaternion(yaw: float) -> tuple[float, float, float, float]:
-    """Unit quaternion (x, y, z, w) of a rotation by ``yaw`` about +z."""
+    """Return the unit quaternion (x, y, z, w) of a rotation by ``yaw`` about +z."""
     return 0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw)
 
 
@@ -51,7 +52,8 @@ Twist = tuple[float, float, float]
 
 
 class Model(Generic[P]):
-    """Base of every model: the public API of ``mr_dynamics.models``.
+    """
+    Base of every model: the public API of ``mr_dynamics.models``.
 
     Subclasses set ``kind``, ``Params``, ``state_names``, ``input_names``, ``input_units`` and
     implement ``f``. The planar pose is the states ``x``, ``y``, ``yaw`` at ``pose_indices``;
@@ -93,7 +95,7 @@ class Model(Generic[P]):
 
     @property
     def input_unit(self) -> str:
-        """The inputs' unit, or their units joined by ', ' when they differ."""
+        """Input unit, or the inputs' units joined by ', ' when they differ."""
         units = tuple(dict.fromkeys(self.input_units))
         return units[0] if len(units) == 1 else ', '.join(self.input_units)
 
@@ -102,8 +104,11 @@ class Model(Generic[P]):
         return 0.0
 
     def no_slip_equivalent(self) -> tuple[Model[Any], list[int]] | None:
-        """The rigid model this one tends to without slip and its states' indices here, or
-        None when the model has no slip (a controller inverts the equivalent)."""
+        """
+        Return the rigid model this one tends to without slip, and its states' indices here.
+
+        None when the model has no slip (a controller inverts the equivalent).
+        """
         return None
 
     # --- dynamics -----------------------------------------------------------------------
@@ -112,13 +117,16 @@ class Model(Generic[P]):
         raise NotImplementedError
 
     def default_state(self) -> FloatArray:
-        """The rest state at the origin."""
+        """Return the rest state at the origin."""
         return np.zeros(len(self.state_names))
 
     def moving_state(self, twist: Sequence[float], u: FloatArray | None = None) -> FloatArray:
-        """A state at the origin moving with body twist (vx, vy, wz), rolling without slip;
-        components the kind cannot have are ignored. With ``u``, actuator states (currents)
-        take their steady values under that input."""
+        """
+        Return a state at the origin moving with body twist (vx, vy, wz), rolling without slip.
+
+        Components the kind cannot have are ignored. With ``u``, actuator states (currents)
+        take their steady values under that input.
+        """
         x = self.default_state()
         for index, value in zip(self.twist_indices, twist):
             if index is not None:
@@ -131,14 +139,18 @@ class Model(Generic[P]):
         return np.full(n, -math.inf), np.full(n, math.inf)
 
     def twist_rate(self, x: FloatArray, u: FloatArray) -> Twist:
-        """Time derivative of :meth:`body_twist` (dvx/dt, dvy/dt, dwz/dt) under input ``u``;
-        zeros for kinematic kinds, whose twist is the held input."""
+        """
+        Time derivative of :meth:`body_twist` (dvx/dt, dvy/dt, dwz/dt) under input ``u``.
+
+        Zeros for kinematic kinds, whose twist is the held input.
+        """
         if self.kinematic:
             return 0.0, 0.0, 0.0
         return self.body_twist(self.f(x, u))
 
     def twist_rate_for_effort(self, x: FloatArray, effort: FloatArray) -> Twist:
-        """:meth:`twist_rate` with the actuator replaced by ``effort``: affine in ``effort``.
+        """
+        :meth:`twist_rate` with the actuator replaced by ``effort``: affine in ``effort``.
 
         Efforts are the wheel torques at the axles [N·m] in place of the actuator inputs (other
         inputs, such as steering, unchanged), unsaturated; for kinds without an actuator the
@@ -147,8 +159,11 @@ class Model(Generic[P]):
         return self.twist_rate(x, effort)
 
     def inputs_for_effort(self, x: FloatArray, effort: FloatArray) -> FloatArray:
-        """The inputs that apply ``effort`` at state ``x`` (the actuator's inverse; quasi-static
-        for DC motors with inductance), unsaturated."""
+        """
+        Return the inputs that apply ``effort`` at state ``x``, unsaturated.
+
+        This is the actuator's inverse; quasi-static for DC motors with inductance.
+        """
         return np.array(effort, dtype=float)
 
     # --- state bookkeeping --------------------------------------------------------------
@@ -160,7 +175,7 @@ class Model(Generic[P]):
         return y
 
     def velocity_indices(self) -> tuple[int, ...]:
-        """Indices of the states that :meth:`zero_velocity` clears (velocities, currents)."""
+        """Return the indices of the states :meth:`zero_velocity` clears (velocities, currents)."""
         return ()
 
     def zero_velocity(self, x: FloatArray) -> FloatArray:
@@ -213,12 +228,18 @@ class Model(Generic[P]):
 
     def odometry_increment(self, previous: FloatArray, current: FloatArray
                            ) -> tuple[float, float, float]:
-        """Body-frame motion (dx [m], dy [m], dyaw [rad]) an encoder model infers from two
-        readings of :meth:`wheel_positions`; by default forward kinematics of the increments."""
+        """
+        Body-frame motion (dx [m], dy [m], dyaw [rad]) an encoder model infers from two readings.
+
+        The readings are of :meth:`wheel_positions`; by default forward kinematics of the
+        increments.
+        """
         return self.forward_kinematics(np.asarray(current) - np.asarray(previous))
 
-    def forward_kinematics(self, wheel_speeds: Sequence[float]) -> tuple[float, float, float]:
-        """Base twist (vx, vy, wz) a no-slip encoder model infers from wheel rates [rad/s].
+    def forward_kinematics(self, wheel_speeds: FloatArray | Sequence[float]
+                           ) -> tuple[float, float, float]:
+        """
+        Infer the base twist (vx, vy, wz) from wheel rates [rad/s], as a no-slip encoder model.
 
         Linear, so it also maps wheel-angle increments [rad] to body-frame pose increments.
         """
@@ -230,8 +251,11 @@ class Model(Generic[P]):
 
     def wheel_slip(self, x: FloatArray) -> tuple[list[float], list[float],
                                                  list[tuple[float, float, float]]] | None:
-        """(slip ratios, slip angles [rad], contact forces (F_x, F_y, F_z) [N]) per wheel, or
-        None for models without slip."""
+        """
+        (slip ratios, slip angles [rad], contact forces (F_x, F_y, F_z) [N]) per wheel.
+
+        None for models without slip.
+        """
         return None
 
     def kinetic_energy(self, x: FloatArray, u: FloatArray | None = None) -> float:
@@ -250,18 +274,36 @@ class Model(Generic[P]):
         return f'{type(self).__name__}({self.params!r})'
 
 
+class WheelRadius(Protocol):
+    """Parameters that declare a wheel radius."""
+
+    @property
+    def wheel_radius(self) -> float:
+        """Wheel radius r [m]."""
+
+
+class TwoWheelGeometry(Protocol):
+    """What :class:`DifferentialWheels` needs of its model: wheel radius and half track."""
+
+    @property
+    def params(self) -> WheelRadius:
+        """Parameters of the model."""
+
+    @property
+    def half_track(self) -> float:
+        """Half the distance between the wheel contact lines, a [m]."""
+
+
 class DifferentialWheels:
     """Mixin: two wheels (left, right) at ±half_track from the base origin, rolling, no slip."""
 
-    params: Any
-    half_track: float
-
-    def forward_kinematics(self, wheel_speeds: Sequence[float]) -> tuple[float, float, float]:
+    def forward_kinematics(self: TwoWheelGeometry, wheel_speeds: FloatArray | Sequence[float]
+                           ) -> tuple[float, float, float]:
         r, a = self.params.wheel_radius, self.half_track
         w_l, w_r = float(wheel_speeds[0]), float(wheel_speeds[1])
         return 0.5 * r * (w_l + w_r), 0.0, 0.5 * r * (w_r - w_l) / a
 
-    def inverse_kinematics(self, twist: Sequence[float]) -> FloatArray:
+    def inverse_kinematics(self: TwoWheelGeometry, twist: Sequence[float]) -> FloatArray:
         """Wheel rates (left, right) [rad/s] for the body twist (vx, vy, ω); vy is ignored."""
         r, a = self.params.wheel_radius, self.half_track
         v, w = float(twist[0]), float(twist[2])
@@ -269,7 +311,8 @@ class DifferentialWheels:
 
 
 class WheeledModel(Model[AP]):
-    """A model whose inputs drive wheels through an actuator (torque source or DC motor).
+    """
+    A model whose inputs drive wheels through an actuator (torque source or DC motor).
 
     Subclasses define the mechanical part: ``mech_state_names``, ``wheel_labels``,
     ``_wheel_speeds(xm)``, ``_f_mech(xm, wheel_speeds, tau, extra) -> list`` (``extra``: the

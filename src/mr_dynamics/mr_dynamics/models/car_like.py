@@ -1,6 +1,7 @@
 # Copyright 2026 mr_dynamics developers
 # SPDX-License-Identifier: Apache-2.0
-"""Car-like robot: rear drive, front steer, bicycle model (Tzafestas §3.4, Ex. 3.3; ref. §4).
+"""
+Car-like robot: rear drive, front steer, bicycle model (Tzafestas §3.4, Ex. 3.3; ref. §4).
 
 State ``[x, y, yaw, vx, vy, omega, steering_angle, rear_wheel_angle]`` (+ motor current): pose
 and body twist of the rear-axle midpoint Q (base_link), steering angle ψ [rad] and drive-wheel
@@ -137,8 +138,12 @@ class CarLike(WheeledModel[CarLikeParams]):
         return (target - steer) / p.steering_time_constant
 
     def slip_angles(self, xm: Sequence[float]) -> tuple[float, float]:
-        """Front and rear slip angles (α_f, α_r) [rad], each in its wheel's own frame with
-        |v_longitudinal|, so that they stay small in reverse (reference §4b, corrected)."""
+        """
+        Front and rear slip angles (α_f, α_r) [rad], each in its wheel's own frame.
+
+        Each uses |v_longitudinal|, so that it stays small in reverse (reference §4b,
+        corrected).
+        """
         p = self.params
         vx, vy, w, steer = xm[3], xm[4], xm[5], xm[6]
         front_lateral = vy + p.wheelbase * w  # at the front axle, in the body frame
@@ -209,9 +214,13 @@ class CarLike(WheeledModel[CarLikeParams]):
         rolling = self._rolling * math.tanh(vx / p.friction_smoothing) * vx
         return rolling - fyf * front_lateral - fyr * vy
 
-    def forward_kinematics(self, wheel_speeds: Sequence[float]) -> tuple[float, float, float]:
-        """Rear wheel rate to forward speed; the yaw rate needs the steering angle (see
-        :meth:`odometry_increment`), so it is 0 here."""
+    def forward_kinematics(self, wheel_speeds: FloatArray | Sequence[float]
+                           ) -> tuple[float, float, float]:
+        """
+        Map the rear wheel rate to forward speed.
+
+        The yaw rate needs the steering angle (see :meth:`odometry_increment`), so it is 0 here.
+        """
         return float(wheel_speeds[0]) * self.params.wheel_radius, 0.0, 0.0
 
     def odometry_increment(self, previous: FloatArray, current: FloatArray
@@ -222,8 +231,12 @@ class CarLike(WheeledModel[CarLikeParams]):
         return ds, 0.0, ds * math.tan(steer) / self.params.wheelbase
 
     def steering_command_for(self, speed: float, yaw_rate: float) -> tuple[float, bool]:
-        """Steering command for a yaw rate at a speed (kinematic bicycle), clamped; and whether
-        the yaw rate is reachable (False at zero speed or beyond the steering limit)."""
+        """
+        Steering command for a yaw rate at a speed (kinematic bicycle), clamped.
+
+        Returned with whether the yaw rate is reachable (False at zero speed or beyond the
+        steering limit).
+        """
         p = self.params
         if abs(speed) < 1e-3:
             return 0.0, yaw_rate == 0.0

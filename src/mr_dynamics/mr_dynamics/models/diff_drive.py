@@ -1,6 +1,7 @@
 # Copyright 2026 mr_dynamics developers
 # SPDX-License-Identifier: Apache-2.0
-"""Differential drive: the general Lagrange model (Tzafestas Example 3.1; reference §2).
+"""
+Differential drive: the general Lagrange model (Tzafestas Example 3.1; reference §2).
 
 State ``[x, y, yaw, v, omega, left_wheel_angle, right_wheel_angle]`` (+ motor currents): the
 pose of the axle midpoint Q (= base_link) in the world [m, m, rad], forward speed of Q [m/s],
@@ -114,7 +115,8 @@ class DiffDrive(DifferentialWheels, WheeledModel[DiffDriveParams]):
         return sum(fi * wi for fi, wi in zip(self.resisting_torques(wheels), wheels))
 
     def wheel_space_matrices(self) -> tuple[FloatArray, float]:
-        """Wheel-rate form M ω̇_w + c_b (ω_r - ω_l) [[0, 1], [-1, 0]] ω_w + τ_f = τ.
+        """
+        Wheel-rate form M ω̇_w + c_b (ω_r - ω_l) [[0, 1], [-1, 0]] ω_w + τ_f = τ.
 
         Returns the mass matrix M (wheel order right, left, as in reference §2) and c_b =
         m b r³ / (4 a²); an independent derivation from the kinetic energy in wheel rates.

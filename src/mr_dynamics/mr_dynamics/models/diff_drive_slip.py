@@ -1,6 +1,7 @@
 # Copyright 2026 mr_dynamics developers
 # SPDX-License-Identifier: Apache-2.0
-"""Differential drive with longitudinal and lateral wheel slip (Tzafestas §3.3.3; reference §3).
+"""
+Differential drive with longitudinal and lateral wheel slip (Tzafestas §3.3.3; reference §3).
 
 State ``[x, y, yaw, vx, vy, omega, left_wheel_speed, right_wheel_speed, left_wheel_angle,
 right_wheel_angle]`` (+ motor currents): pose and body twist of the axle midpoint Q (base_link),
@@ -152,8 +153,11 @@ class DiffDriveSlip(DifferentialWheels, WheeledModel[DiffDriveSlipParams]):
         x[6:8] = self.inverse_kinematics((float(x[3]), 0.0, float(x[5])))
 
     def no_slip_equivalent(self) -> tuple[Model[Any], list[int]]:
-        """The ``diff_drive`` this model tends to with stiff tyres, and its states' indices
-        here (the cmd_vel bridge inverts it)."""
+        """
+        Return the ``diff_drive`` this model tends to with stiff tyres, and its states' indices.
+
+        The indices are those of its states here (the cmd_vel bridge inverts it).
+        """
         from .diff_drive import DiffDrive, DiffDriveParams
         p = self.params
         params = DiffDriveParams(

@@ -1,6 +1,7 @@
 # Copyright 2026 mr_dynamics developers
 # SPDX-License-Identifier: Apache-2.0
-"""First-order velocity model of the course module (reference §8.6).
+"""
+First-order velocity model of the course module (reference §8.6).
 
 State ``[x, y, yaw, v, omega, left_wheel_angle, right_wheel_angle]``; inputs
 ``(linear_command, angular_command)`` in command units (with unit gains: target velocities
@@ -122,7 +123,8 @@ class FirstOrder(DifferentialWheels, Model[FirstOrderParams]):
 
 
 def from_dc_drive(model: DiffDrive) -> FirstOrderParams:
-    """First-order parameters equivalent to a ``diff_drive`` with ``actuator='dc_motor'``.
+    """
+    First-order parameters equivalent to a ``diff_drive`` with ``actuator='dc_motor'``.
 
     Exact when the drive has cog_offset = 0, no Coulomb or rolling friction, quasi-static
     current (armature_inductance = 0) and every wheel driven (not back-driven: the gear

@@ -1,6 +1,7 @@
 # Copyright 2026 mr_dynamics developers
 # SPDX-License-Identifier: Apache-2.0
-"""Shared dynamics of rigid bases on n driven wheels with ideal rollers (omni, mecanum).
+"""
+Shared dynamics of rigid bases on n driven wheels with ideal rollers (omni, mecanum).
 
 Body twist ν = (vx, vy, ω) at the centre of mass (= base_link), wheel rates ω_w = J ν with a
 constant n×3 Jacobian J (each wheel rolls without slip along its drive direction, its rollers
@@ -16,7 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import ClassVar, Sequence, TypeVar
+from typing import ClassVar, Sequence, TYPE_CHECKING, TypeVar
 
 import numpy as np
 
@@ -39,6 +40,15 @@ class HolonomicParams(ActuatedParams):
     friction_x: float = param(0.0, 'N·s/m', 'body viscous friction along x', ge=0.0)
     friction_y: float = param(0.0, 'N·s/m', 'body viscous friction along y', ge=0.0)
     friction_yaw: float = param(0.0, 'N·m·s/rad', 'body viscous friction about z', ge=0.0)
+
+    if TYPE_CHECKING:  # fields of each kind, declared there with its defaults and order
+        @property
+        def mass(self) -> float:
+            """Total mass m [kg]."""
+
+        @property
+        def inertia(self) -> float:
+            """Yaw inertia about the centre [kg·m²]."""
 
 
 HP = TypeVar('HP', bound=HolonomicParams)
@@ -106,10 +116,11 @@ class HolonomicWheeledModel(WheeledModel[HP]):
         return (self.params.viscous_friction * sum(wi * wi for wi in wheels)
                 + dx * xm[3] ** 2 + dy * xm[4] ** 2 + dw * xm[5] ** 2)
 
-    def forward_kinematics(self, wheel_speeds: Sequence[float]) -> tuple[float, float, float]:
+    def forward_kinematics(self, wheel_speeds: FloatArray | Sequence[float]
+                           ) -> tuple[float, float, float]:
         vx, vy, w = self._pinv @ np.asarray(wheel_speeds, dtype=float)
         return float(vx), float(vy), float(w)
 
     def inverse_kinematics(self, twist: Sequence[float]) -> FloatArray:
         """Wheel rates [rad/s] that realise the body twist (vx, vy, ω) without slip."""
-        return self.J @ np.asarray(twist, dtype=float)
+        return self.J @ np.asarray(twist, dtype=np.float64)

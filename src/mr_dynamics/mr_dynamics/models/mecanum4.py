@@ -1,6 +1,7 @@
 # Copyright 2026 mr_dynamics developers
 # SPDX-License-Identifier: Apache-2.0
-"""Four mecanum wheels (Tzafestas §3.6, De Villiers & Bright 2010; reference §6).
+"""
+Four mecanum wheels (Tzafestas §3.6, De Villiers & Bright 2010; reference §6).
 
 Wheels front_left, front_right, rear_left, rear_right at (±l_x, ±l_y) with l_x = wheelbase/2,
 l_y = wheel_separation/2. Rollers at γ = -roller_angle on front_left/rear_right and

@@ -1,6 +1,7 @@
 # Copyright 2026 mr_dynamics developers
 # SPDX-License-Identifier: Apache-2.0
-"""Three-wheel omnidirectional robot (Tzafestas §3.5; Watanabe 1998, Kalmar-Nagy; reference §5).
+"""
+Three-wheel omnidirectional robot (Tzafestas §3.5; Watanabe 1998, Kalmar-Nagy; reference §5).
 
 Wheel i sits at robot_radius D from the centre at angle θ_i and rolls along (-sin θ_i, cos θ_i):
 r ω_i = -sin θ_i vx + cos θ_i vy + D ω. Default θ = (0, 2π/3, 4π/3), wheel 1 on +x. Dynamics:

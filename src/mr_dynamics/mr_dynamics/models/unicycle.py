@@ -1,6 +1,7 @@
 # Copyright 2026 mr_dynamics developers
 # SPDX-License-Identifier: Apache-2.0
-"""Unicycle: the kinematic model of the course module (reference §8.7).
+"""
+Unicycle: the kinematic model of the course module (reference §8.7).
 
 State ``[x, y, yaw, left_wheel_angle, right_wheel_angle]`` [m, m, rad, rad, rad]; inputs
 ``(v, omega)`` [m/s, rad/s], applied instantly (no inertia)::

@@ -18,8 +18,8 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from .. import bridge, config
-from ..control import AXES, InverseDynamicsController, reachable_velocity, TwistReference
 from ..config import ConfigError
+from ..control import AXES, InverseDynamicsController, reachable_velocity, TwistReference
 from ..ros import conversions as conv
 from ..ros.params import declare_read_only, model_from_node, node_parameters
 from ..ros.runner import run
@@ -176,7 +176,8 @@ class CmdVelBridge(Node):
             self._on_tick(now_ns, self.timeline.dt)
 
     def _restart_timeline(self) -> None:
-        """Start over after a jump back of the clock.
+        """
+        Start over after a jump back of the clock.
 
         The state, the inputs sent, the reference and the integral are forgotten; the last
         cmd_vel keeps its age on the new timeline.
@@ -193,7 +194,8 @@ class CmdVelBridge(Node):
         self._warn(bridge.jump_message(jump, publishers), info=not jump.repeated_jump)
 
     def _on_timeline(self, now_ns: int) -> bool:
-        """Whether the robot_state acted on is on the timeline of this clock.
+        """
+        Whether the robot_state acted on is on the timeline of this clock.
 
         On a change, log one line (not throttled: a change takes a tolerance to count); on
         losing it, brake once if commanding.

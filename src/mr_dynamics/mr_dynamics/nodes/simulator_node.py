@@ -5,7 +5,6 @@
 from __future__ import annotations
 
 import gc
-import math
 import os
 import sys
 import threading
@@ -30,8 +29,8 @@ from tf2_msgs.msg import TFMessage
 
 from .. import config, pacing, snapshot, stability
 from ..models.base import yaw_quaternion
-from ..ros import conversions as conv
 from ..node_params import SimulatorParams
+from ..ros import conversions as conv
 from ..ros.params import model_from_node, node_parameters
 from ..ros.runner import run
 from ..simulation import CommandError, Simulation
@@ -89,8 +88,12 @@ class SimulatorNode(Node):
         self.following = not p.publish_clock and self.mode != 'lockstep'
 
     def _check_dt(self, model: Any, dt: float, method: str, policy: str) -> None:
-        """Refuse (or, by choice, warn about) a step beyond the stiffness limit of the
-        integrator for this robot; warn about one that only slowly amplifies oscillations."""
+        """
+        Refuse (or, by choice, warn about) a step beyond the integrator's stiffness limit.
+
+        The limit is the integrator's for this robot; warn about a step that only slowly
+        amplifies oscillations.
+        """
         stiff = stability.max_stable_dt(model, method, oscillatory=False)
         if dt > stiff:
             message = (f'dt = {dt:g}: beyond the {method} stability limit {stiff:.3g} s of this '
@@ -101,7 +104,7 @@ class SimulatorNode(Node):
         limit = stability.max_stable_dt(model, method)
         if dt > limit:
             self.get_logger().warn(
-                f'dt = {dt:g}: {method} slowly amplifies this {model.kind}\'s lightly damped '
+                f"dt = {dt:g}: {method} slowly amplifies this {model.kind}'s lightly damped "
                 f'modes at high speed (stable below {limit:.3g} s); rk4 does not')
 
     @staticmethod
@@ -137,9 +140,13 @@ class SimulatorNode(Node):
         self._diag_timer = self.create_timer(1.0, self._publish_diagnostics)
 
     def _make_services(self) -> None:
-        """Services on a node of their own, spun by a multi-threaded executor in its own
-        thread: a long ``step`` call then never blocks commands, diagnostics, ``pause`` or
-        shutdown (the main executor, rclpy's EventsExecutor, runs callbacks to completion)."""
+        """
+        Create the services on a node of their own, spun by a multi-threaded executor.
+
+        The executor runs in its own thread: a long ``step`` call then never blocks commands,
+        diagnostics, ``pause`` or shutdown (the main executor, rclpy's EventsExecutor, runs
+        callbacks to completion).
+        """
         self._service_node = rclpy.create_node(
             f'{self.get_name()}_services', namespace=self.get_namespace(),
             context=self.context, use_global_arguments=False)
@@ -159,7 +166,8 @@ class SimulatorNode(Node):
             self._service_executor.spin_once(timeout_sec=0.1)
 
     def start(self) -> None:
-        """Start the simulation loop thread and the services.
+        """
+        Start the simulation loop thread and the services.
 
         A short GIL switch interval lets the loop thread take the interpreter back promptly
         after each sleep, and freezing the start-up objects keeps garbage collection short.
@@ -167,8 +175,8 @@ class SimulatorNode(Node):
         sys.setswitchinterval(2e-4)
         gc.freeze()
         m = self.sim.model
-        inputs = ', '.join(f'{name} [{unit}]' for name, unit in zip(m.input_names,
-                                                                     m.input_units))
+        inputs = ', '.join(f'{name} [{unit}]'
+                           for name, unit in zip(m.input_names, m.input_units))
         changed = ', '.join(config.non_defaults(m.params)) or 'none'
         self.get_logger().info(
             f'{m.kind} from {self.robot_source}; parameters that differ from the {m.kind} '
@@ -316,8 +324,12 @@ class SimulatorNode(Node):
         return response
 
     def _step_in_chunks(self, steps: int) -> int:
-        """Advance up to ``steps``, releasing the lock every STEP_CHUNK steps so that other
-        callbacks run; stops on a fault, on shutdown or when ``pause`` is called."""
+        """
+        Advance up to ``steps``, releasing the lock every STEP_CHUNK steps.
+
+        Other callbacks run in between. Stops on a fault, on shutdown or when ``pause`` is
+        called.
+        """
         done = 0
         while done < steps:
             with self._lock:

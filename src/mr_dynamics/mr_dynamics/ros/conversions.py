@@ -42,7 +42,7 @@ def set_twist(msg: Twist, linear: Sequence[float], angular: Sequence[float]) -> 
 
 def odometry_message(frame_id: str, child_frame_id: str, pose_covariance: Sequence[float],
                      twist_covariance: Sequence[float]) -> Odometry:
-    """An Odometry with frames and covariance set, to be refilled by :func:`fill_odometry`."""
+    """Make an Odometry with frames and covariance set, to be refilled by :func:`fill_odometry`."""
     msg = Odometry()
     msg.header.frame_id = frame_id
     msg.child_frame_id = child_frame_id
@@ -80,7 +80,7 @@ def fill_transform(tf: TransformStamped, odom: Odometry) -> TransformStamped:
 
 
 def transform_from_odometry(odom: Odometry) -> TransformStamped:
-    """The TF transform header.frame_id -> child_frame_id carried by an Odometry."""
+    """Return the TF transform header.frame_id -> child_frame_id carried by an Odometry."""
     return fill_transform(TransformStamped(), odom)
 
 
@@ -111,8 +111,11 @@ def roll_pitch_from_quaternion(q: Quaternion) -> tuple[float, float]:
 
 
 def robot_state(snap: RobotSnapshot, world_frame: str, base_frame: str) -> RobotState:
-    """mr_dynamics_msgs/RobotState of a snapshot: pose in ``world_frame``, twist in
-    ``base_frame``."""
+    """
+    Build the mr_dynamics_msgs/RobotState of a snapshot.
+
+    Pose in ``world_frame``, twist in ``base_frame``.
+    """
     msg = RobotState()
     msg.header.stamp = stamp(snap.time_ns)
     msg.header.frame_id = world_frame

@@ -15,7 +15,7 @@ from rclpy.node import Node
 
 from .. import config
 from ..models import Model
-from ..params import describe, ParamsBase
+from ..params import ParamsBase
 
 P = TypeVar('P', bound=ParamsBase)
 
@@ -31,8 +31,11 @@ def declare(node: Node, name: str, default: Any, description: str) -> Any:
 
 
 def declare_read_only(node: Node, name: str, default: Any, description: str) -> Any:
-    """Declare ``name`` read-only, with the value given (params file, ``-p``) or ``default``;
-    return the value."""
+    """
+    Declare ``name`` read-only, with the value given (params file, ``-p``) or ``default``.
+
+    Return that value.
+    """
     value = node.get_parameter(name).value if node.has_parameter(name) else default
     if node.has_parameter(name):
         node.undeclare_parameter(name)
@@ -78,8 +81,8 @@ def _descriptor(meta: Mapping[str, Any]) -> ParameterDescriptor:
         description=meta.get('description', '') + (f' [{unit}]' if unit and unit != '1' else ''),
         read_only=True)
     if meta.get('kind') == 'number':
-        bounds = [f'{sym} {meta[key]:g}' for key, sym in (('gt', '>'), ('ge', '>='), ('lt', '<'),
-                                                           ('le', '<=')) if meta.get(key) is not None]
+        signs = (('gt', '>'), ('ge', '>='), ('lt', '<'), ('le', '<='))
+        bounds = [f'{sym} {meta[key]:g}' for key, sym in signs if meta.get(key) is not None]
         descriptor.additional_constraints = ' and '.join(bounds) or 'finite'
     elif meta.get('kind') == 'choice':
         descriptor.additional_constraints = 'one of ' + ', '.join(meta['choices'])
@@ -91,7 +94,7 @@ def _descriptor(meta: Mapping[str, Any]) -> ParameterDescriptor:
 
 def _source_of(name: str, args: Sequence[str] | None) -> str:
     """Where the value of parameter ``name`` came from: the command line or the files."""
-    typed = [o for o in command_line_overrides(args, f'{name}:=')]
+    typed = list(command_line_overrides(args, f'{name}:='))
     if typed:
         return f'command line (-p {typed[-1]})'
     return ', '.join(params_files(args)) or 'parameters'
@@ -99,8 +102,10 @@ def _source_of(name: str, args: Sequence[str] | None) -> str:
 
 def node_parameters(node: Node, cls: type[P], args: Sequence[str] | None,
                     other_prefixes: tuple[str, ...] = ('model.',)) -> P:
-    """The node's parameters validated against its schema ``cls``, then (re)declared to ROS
-    read-only with their descriptions and ranges.
+    """
+    Return the node's parameters validated against its schema ``cls``, declared to ROS.
+
+    They are (re)declared read-only with their descriptions and ranges.
 
     The node must declare parameters from overrides, so that every given name is seen:
     a name that is neither in ``cls`` nor under ``other_prefixes`` (the robot's ``model.*``)
@@ -147,20 +152,20 @@ def params_files(args: Sequence[str] | None) -> list[str]:
 
 
 def command_line_overrides(args: Sequence[str] | None, prefix: str) -> list[str]:
-    """The ``-p name:=value`` arguments whose name starts with ``prefix`` (as typed)."""
+    """Return the ``-p name:=value`` arguments whose name starts with ``prefix`` (as typed)."""
     argv = list(sys.argv if args is None else args)
     return [argv[i + 1] for i, arg in enumerate(argv[:-1])
             if arg in ('-p', '--param') and argv[i + 1].startswith(prefix)]
 
 
 def default_robot_file() -> str:
-    """The installed config/robots/diff_drive.yaml (the default robot)."""
+    """Return the installed config/robots/diff_drive.yaml (the default robot)."""
     return os.path.join(get_package_share_directory('mr_dynamics'), 'config', 'robots',
                         'diff_drive.yaml')
 
 
 def _file_model_spec(paths: Sequence[str]) -> dict[str, Any]:
-    """The ``model`` mapping the parameter files give (the last file wins, as in rcl)."""
+    """Return the ``model`` mapping the parameter files give (the last file wins, as in rcl)."""
     spec: dict[str, Any] = {}
     for path in paths:
         values = config.ros_parameters(path).get('model')
@@ -181,8 +186,11 @@ def _field_metadata(cls: type[ParamsBase], prefix: str) -> dict[str, Mapping[str
 
 
 def declare_model(node: Node, model: Model) -> None:
-    """Declare every model parameter read-only with its value, description, unit and range,
-    so that ``ros2 param list/describe`` show the robot in force."""
+    """
+    Declare every model parameter read-only with its value, description, unit and range.
+
+    Then ``ros2 param list/describe`` show the robot in force.
+    """
     metadata = _field_metadata(type(model.params), 'model.')
     values = flatten({'kind': model.kind, **model.params.to_dict()}, 'model')
     for name, value in values.items():
@@ -195,7 +203,8 @@ def declare_model(node: Node, model: Model) -> None:
 def model_from_node(node: Node, args: Sequence[str] | None, robot_file: str | None = None,
                     joints: Sequence[str] | None = None
                     ) -> tuple[Model, tuple[str, ...], str]:
-    """(model, wheel joints, source) from the node's ``model.*`` and ``joints`` parameters.
+    """
+    (model, wheel joints, source) from the node's ``model.*`` and ``joints`` parameters.
 
     The node must allow undeclared parameters from overrides (a params file). Without
     ``model.*`` it reads ``robot_file`` (default: the installed diff_drive.yaml). Every model
@@ -227,5 +236,5 @@ def model_from_node(node: Node, args: Sequence[str] | None, robot_file: str | No
     if node.has_parameter('joints'):
         node.undeclare_parameter('joints')
     node.declare_parameter('joints', list(names), ParameterDescriptor(
-        description='wheel joint names, in the model\'s wheel order', read_only=True))
+        description="wheel joint names, in the model's wheel order", read_only=True))
     return model, names, source

@@ -14,8 +14,8 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from .. import config
 from .params import params_files
+from .. import config
 
 
 class _StopFlag:
@@ -29,8 +29,12 @@ class _StopFlag:
 
 
 def make_executor() -> Any:
-    """rclpy's C++ EventsExecutor where available (several times less overhead per callback
-    than the Python executors, which matters at 1 kHz), else a SingleThreadedExecutor."""
+    """
+    Make rclpy's C++ EventsExecutor where available, else a SingleThreadedExecutor.
+
+    The EventsExecutor has several times less overhead per callback than the Python
+    executors, which matters at 1 kHz.
+    """
     try:
         from rclpy.experimental import EventsExecutor
     except ImportError:
@@ -40,7 +44,8 @@ def make_executor() -> Any:
 
 def run(name: str, make_node: Callable[[list[str] | None], Node],
         args: Sequence[str] | None = None) -> None:
-    """Init rclpy, build the node, spin until SIGINT/SIGTERM (within 0.1 s), shut down; exit 0.
+    """
+    Init rclpy, build the node, spin until SIGINT/SIGTERM (within 0.1 s), shut down; exit 0.
 
     A ValueError while building the node (a bad parameter or robot file) prints one line
     ``[name] error: ...`` and exits with code 2. Nodes may define ``start()`` (called before

@@ -1,6 +1,7 @@
 # Copyright 2026 mr_dynamics developers
 # SPDX-License-Identifier: Apache-2.0
-"""Print the README's kinds-and-parameters section (Markdown) from the parameter dataclasses.
+"""
+Print the README's kinds-and-parameters section (Markdown) from the parameter dataclasses.
 
     python -m mr_dynamics.tools.params_doc > /tmp/kinds.md
 """
@@ -44,7 +45,7 @@ def _own_actuator_defaults(cls: Any) -> str:
 
 
 def markdown() -> str:
-    """The section's text."""
+    """Return the section's text."""
     lines = ['| kind | description | inputs |', '|---|---|---|']
     built = {kind: models.create(kind) for kind in models.KINDS}
     for kind, model in built.items():
