@@ -12,7 +12,8 @@ MR_PYTHON=${MR_PYTHON:-python3}
 mr_log() { printf '[mr_dynamics] %s\n' "$*" >&2; }
 
 mr_hash_files() {  # content hash of the given files/dirs (sorted; caches and MR_HASH_SKIP excluded)
-  (cd "$MR_ROOT" && find "$@" -type f ! -path '*/__pycache__/*' ! -name '*.pyc' \
+  (cd "$MR_ROOT" && find "$@" -type f ! -path '*/__pycache__/*' ! -path '*/.mypy_cache/*' \
+    ! -name '*.pyc' \
     ${MR_HASH_SKIP:+! -path "$MR_HASH_SKIP"} -print0 2>/dev/null \
     | sort -z | xargs -0 sha256sum | sha256sum | cut -d' ' -f1)
 }

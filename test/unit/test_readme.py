@@ -46,3 +46,30 @@ def test_actuator_parameters_are_documented():
 def test_the_parameter_section_is_current():
     from mr_dynamics.tools.params_doc import markdown
     assert markdown() in readme()
+
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+BUILT = ('install/', 'build/', 'log/', '.venv/')  # made by the set-up, not in the repository
+
+
+def test_every_relative_path_the_readme_names_exists():
+    text = readme()
+    named = set(re.findall(r'`((?:config|scripts|src|test|benchmarks|examples)/[^`\s]*)`', text))
+    named |= set(re.findall(r'\]\(((?!https?:)[^)#\s]+)\)', text))
+    assert named
+    missing = [path for path in sorted(named) if '<' not in path and '*' not in path
+               and not path.startswith(BUILT) and not os.path.exists(os.path.join(ROOT, path))]
+    assert not missing
+
+
+def test_the_readme_speaks_to_users():
+    text = readme()
+    for foreign in ('ROS_ON_PIP', '../shared', 'the issue', "issue's", 'models_reference.md'):
+        assert foreign not in text, foreign
+    assert not re.search(r'\b\d{3,4} tests\b', text)  # no hand-written test counts
+
+
+def test_the_drive_example_is_the_one_in_the_readme():
+    with open(os.path.join(ROOT, 'examples', 'drive.py'), encoding='utf-8') as stream:
+        body = ''.join(stream.readlines()[3:])  # past the licence header and the docstring
+    assert f'```python\n{body}```' in readme()

@@ -116,6 +116,11 @@ class Model(Generic[P]):
         """State derivative dx/dt for state ``x`` and input ``u``."""
         raise NotImplementedError
 
+    def f_list(self, x: list[float], u: list[float]) -> list[float]:
+        """:meth:`f` on plain lists of floats (kinds with small states override it)."""
+        dx: list[float] = self.f(np.array(x, dtype=float), np.array(u, dtype=float)).tolist()
+        return dx
+
     def default_state(self) -> FloatArray:
         """Return the rest state at the origin."""
         return np.zeros(len(self.state_names))
