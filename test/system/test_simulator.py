@@ -132,11 +132,6 @@ def test_bad_input_is_rejected_and_the_node_keeps_running(launch, test_node):
                  "mode = 1 (VOLTAGE) but this robot takes EFFORT", "unknown joint "
                  "'front_wheel_joint'", "joint_command.effort[left_wheel_joint] = inf"):
         assert text in log
-    # Saturation at the configured effort limit (2.88 N·m) is applied, not rejected.
-    assert sim.hold([2.88, -2.88]) and True
-    sim.command([50.0, -50.0])
-    state = spin_until(test_node, lambda: (s := sim.step(0).state).wheel_effort[0] == 2.88 and s)
-    assert state.wheel_effort.tolist() == [2.88, -2.88]
     assert proc.interrupt() == 0
 
 

@@ -36,7 +36,7 @@ def flag(default: bool, description: str) -> Any:
         if not isinstance(value, bool):
             raise ValueError(f'{where} = {value!r}: must be true or false')
         return value
-    return _field('flag', default, '', description, check)
+    return _field('flag', default, '', description, check, range='true | false')
 
 
 def integer(default: int, unit: str, description: str, *, ge: int, le: int) -> Any:
@@ -45,7 +45,8 @@ def integer(default: int, unit: str, description: str, *, ge: int, le: int) -> A
         if not isinstance(value, int) or isinstance(value, bool) or not ge <= value <= le:
             raise ValueError(f'{where} = {value!r}: must be an integer in [{ge}, {le}]')
         return value
-    return _field('integer', default, unit, description, check, ge=ge, le=le)
+    return _field('integer', default, unit, description, check, ge=ge, le=le,
+                  range=f'integer {ge} to {le}')
 
 
 def text(default: str, description: str) -> Any:
@@ -54,7 +55,7 @@ def text(default: str, description: str) -> Any:
         if not isinstance(value, str):
             raise ValueError(f'{where} = {value!r}: must be a string')
         return value
-    return _field('text', default, '', description, check)
+    return _field('text', default, '', description, check, range='string')
 
 
 def names(description: str) -> Any:
@@ -65,7 +66,7 @@ def names(description: str) -> Any:
                 len(set(items)) != len(items):
             raise ValueError(f'{where} = {value!r}: must be a list of distinct names')
         return items
-    return _field('names', (), '', description, check)
+    return _field('names', (), '', description, check, range='list of names')
 
 
 def numbers(default: tuple[float, ...], unit: str, description: str, *,
@@ -82,7 +83,9 @@ def numbers(default: tuple[float, ...], unit: str, description: str, *,
             raise ValueError(f'{where} = {list(value) if isinstance(value, tuple) else value!r}'
                              f': must be {length} finite numbers{bound} [{unit}]')
         return tuple(float(v) for v in value)
-    return _field('numbers', default, unit, description, check, length=length, ge=ge)
+    bound = f', each >= {ge:g}' if math.isfinite(ge) else ''
+    return _field('numbers', default, unit, description, check, length=length, ge=ge,
+                  range=f'{length} numbers{bound}')
 
 
 MODES = ('realtime', 'fast', 'lockstep')

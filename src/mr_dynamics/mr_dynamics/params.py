@@ -192,7 +192,7 @@ def describe(cls: type[ParamsBase]) -> list[dict[str, Any]]:
                    else fld.default)
         rng = (_range_text(meta) if meta.get('kind') == 'number' else
                f'{meta["length"]} numbers' if meta.get('kind') == 'vector'
-               else ' | '.join(meta.get('choices', ())))
+               else meta['range'] if 'range' in meta else ' | '.join(meta.get('choices', ())))
         rows.append({'name': fld.name, 'default': default, 'unit': meta.get('unit', ''),
                      'description': meta.get('description', ''), 'range': rng,
                      'kind': meta.get('kind'), 'allow_inf': bool(meta.get('allow_inf'))})

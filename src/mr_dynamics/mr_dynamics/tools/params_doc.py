@@ -12,14 +12,19 @@ from typing import Any
 
 from .. import models
 from ..actuators import DCMotorParams, TorqueActuatorParams
+from ..bridge import AXIS_PARAMETERS, BridgeParams
+from ..control import AXES
+from ..node_params import SimulatorParams
 from ..params import describe
 
 
 def _value(value: Any) -> str:
     if isinstance(value, str):
-        return value
+        return f'"{value}"' if not value or value.startswith('/') else value
+    if isinstance(value, bool):
+        return str(value).lower()
     if isinstance(value, tuple):
-        return ', '.join(f'{v:.4g}' for v in value)
+        return ', '.join(_value(v) for v in value) or '[]'
     return f'{value:g}'
 
 
@@ -27,8 +32,9 @@ def _table(cls: Any) -> list[str]:
     lines = ['| parameter | default | unit | range | meaning |', '|---|---|---|---|---|']
     for row in describe(cls):
         if row['kind'] != 'nested':
-            lines.append(f'| `{row["name"]}` | {_value(row["default"])} | {row["unit"]} | '
-                         f'{row["range"].split(" [")[0]} | {row["description"]} |')
+            cells = (f'`{row["name"]}`', _value(row['default']), row['unit'],
+                     row['range'].split(' [')[0], row['description'])
+            lines.append('| ' + ' | '.join(cell.replace('|', '\\|') for cell in cells) + ' |')
     return lines
 
 
@@ -64,6 +70,19 @@ def markdown() -> str:
                   'Every wheeled kind (all but `unicycle` and `first_order`) takes '
                   '`actuator: torque | dc_motor`.', '']
         lines += _table(cls)
+    return '\n'.join(lines) + '\n'
+
+
+def node_markdown(cls: Any) -> str:
+    """Return the parameter table of a node schema (``SimulatorParams``, ``BridgeParams``)."""
+    lines = _table(cls)
+    if cls is BridgeParams:
+        names = ', '.join(f'`{axis}`' for axis in AXES)
+        lines += ['', f'Per twist axis ({names}), as `<axis>.<name>` (e.g. '
+                  '`linear.x.max_velocity`); NaN (the default) leaves it unset:', '',
+                  '| name | requirement | meaning |', '|---|---|---|']
+        lines += [f'| `{name}` | {requirement} | {description} |'
+                  for name, (description, requirement) in AXIS_PARAMETERS.items()]
     return '\n'.join(lines) + '\n'
 
 
