@@ -22,8 +22,9 @@ def readme() -> str:
 
 
 def test_the_library_snippet_runs():
-    blocks = re.findall(r'```python\n(.*?)```', readme(), re.S)
-    assert blocks
+    blocks = [block for block in re.findall(r'```python\n(.*?)```', readme(), re.S)
+              if 'from mr_dynamics import' in block]
+    assert len(blocks) == 1
     exec(compile(blocks[0], 'README.md', 'exec'), {})  # noqa: S102 - our own documentation
 
 
