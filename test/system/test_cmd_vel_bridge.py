@@ -21,6 +21,10 @@ import rclpy
 DIFF_DRIVE = os.path.join(ROBOTS, 'diff_drive.yaml')
 
 
+def seconds(stamp):
+    return stamp.sec + 1e-9 * stamp.nanosec
+
+
 class Loop:
     """A simulator and a bridge in namespace ``ns``, and the test side's topics."""
 
@@ -91,11 +95,16 @@ def test_diff_drive_steps_limits_and_timeout(launch, test_node):
     assert w.max() < 1.0 * 1.05
     assert abs(v[-1]) < 0.01
     # Timeout: no more cmd_vel; the bridge brakes the robot to rest, then stops commanding.
-    spin_for(test_node, 2.5)
-    last = loop.states.last
-    assert abs(last.twist.linear.x) < 2e-3 and abs(last.twist.angular.z) < 2e-3
+    def at_rest():
+        last = loop.states.last
+        return abs(last.twist.linear.x) < 2e-3 and abs(last.twist.angular.z) < 2e-3
+    spin_until(test_node, at_rest, 10.0)
+    def silent():  # the last wheel command is 0.3 s (sim time) old
+        return loop.sim_time() - seconds(loop.wheels.messages[-1].header.stamp) > 0.3
+    spin_until(test_node, silent, 10.0)
     count = len(loop.wheels.messages)
-    spin_for(test_node, 0.5)
+    later = loop.sim_time()
+    spin_until(test_node, lambda: loop.sim_time() - later > 0.5, 10.0)  # 0.5 s of sim time
     assert len(loop.wheels.messages) - count <= 1  # at most the final zero, in flight
     assert loop.bridge.interrupt() == 0 and loop.sim.interrupt() == 0
 
