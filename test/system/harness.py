@@ -78,12 +78,15 @@ def spin_for(node: Node, seconds: float) -> None:
 _warm: set[int] = set()
 
 
-def call(node: Node, client: Any, request: Any, timeout: float = 10.0) -> Any:
+def call(node: Node, client: Any, request: Any, timeout: float = 10.0,
+         idempotent: bool = False) -> Any:
     """Call a service once it is available; the response.
 
     After a client first sees its server, it spins a moment more before the first request:
     a request sent before the server's reply writer has matched the client is answered into
-    the void (a known DDS discovery race), and steps must not be retried blindly.
+    the void (a known DDS discovery race), and steps must not be retried blindly. An
+    ``idempotent`` request (one that may be taken twice, like a step of 0) is sent again each
+    second until a reply comes, so a lost first reply costs a second, not the test.
     """
     if id(client) not in _warm:
         spin_until(node, lambda: client.service_is_ready(), timeout)
@@ -91,9 +94,17 @@ def call(node: Node, client: Any, request: Any, timeout: float = 10.0) -> Any:
         while time.monotonic() < end:
             rclpy.spin_once(node, timeout_sec=0.02)
         _warm.add(id(client))
-    future = client.call_async(request)
-    spin_until(node, future.done, timeout)
-    return future.result()
+    deadline = time.monotonic() + timeout
+    while True:
+        future = client.call_async(request)
+        wait = min(1.0, timeout) if idempotent else timeout
+        try:
+            spin_until(node, future.done, max(0.0, min(wait, deadline - time.monotonic())))
+            return future.result()
+        except AssertionError:
+            client.remove_pending_request(future)
+            if not idempotent or time.monotonic() >= deadline:
+                raise
 
 
 class Latest:

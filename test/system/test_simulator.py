@@ -42,7 +42,8 @@ class Sim:
         node.create_subscription(JointState, f'/{ns}/joint_states', self.joints, 10)
 
     def step(self, steps):
-        response = call(self.node, self.step_client, Step.Request(steps=steps))
+        response = call(self.node, self.step_client, Step.Request(steps=steps),
+                        idempotent=steps == 0)
         assert response.success, response.message
         return response
 
