@@ -54,12 +54,12 @@ def test_robot_state_fields_are_the_models_for_every_kind(in_process, kind):
     x = np.array(msg.state)
     assert tuple(msg.state_names) == model.state_names and msg.model_kind == kind
     assert msg.step == 300
-    rate = model.twist_rate(x, u)
-    np.testing.assert_allclose([msg.accel.linear.x, msg.accel.linear.y, msg.accel.angular.z],
-                               rate, rtol=1e-12, atol=1e-12)
-    linear, angular = model.body_twist3d(x, u)
-    np.testing.assert_allclose([msg.twist.linear.x, msg.twist.linear.y, msg.twist.angular.z],
-                               [linear[0], linear[1], angular[2]], rtol=1e-12, atol=1e-12)
+    a, alpha = msg.accel.linear, msg.accel.angular
+    np.testing.assert_allclose([a.x, a.y, a.z, alpha.x, alpha.y, alpha.z],
+                               np.concatenate(model.twist_rate3d(x, u)), rtol=1e-12, atol=1e-12)
+    v, w = msg.twist.linear, msg.twist.angular
+    np.testing.assert_allclose([v.x, v.y, v.z, w.x, w.y, w.z],
+                               np.concatenate(model.body_twist3d(x, u)), rtol=1e-12, atol=1e-12)
     position, orientation = model.pose3d(x)
     p, q = msg.pose.position, msg.pose.orientation
     np.testing.assert_allclose([p.x, p.y, p.z, q.x, q.y, q.z, q.w], [*position, *orientation])

@@ -32,9 +32,12 @@ def test_snapshot_acceleration_is_the_twist_rate_seen_by_integration(kind):
     u = sim.applied_input()
     h = 1e-5  # central difference of the integrated twist: O(h²) error
     later, earlier = (integrators.step(sim.model, sim.x, u, dt) for dt in (h, -h))
-    rate = (np.array(sim.model.body_twist(later, u)) - sim.model.body_twist(earlier, u)) / (2 * h)
-    accel = [snap.linear_acceleration[0], snap.linear_acceleration[1],
-             snap.angular_acceleration[2]]
+
+    def twist(x):
+        linear, angular = sim.model.body_twist3d(x, u)
+        return np.array([*linear, *angular])
+    rate = (twist(later) - twist(earlier)) / (2 * h)
+    accel = [*snap.linear_acceleration, *snap.angular_acceleration]
     np.testing.assert_allclose(accel, rate, rtol=1e-4, atol=1e-6)
     assert snap.time_ns == sim.time_ns == 300_000_000 and snap.step == 300
     assert snap.state == sim.x.tolist() and snap.kind == kind

@@ -29,8 +29,11 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from . import integrators
-from .control import AXES, AxisLimits, default_gain, with_default_acceleration
+from .balance import TwistBalance
+from .control import (AXES, AxisLimits, default_gain, InverseDynamicsController,
+                      with_default_acceleration)
 from .models.base import FloatArray, Model
+from .models.one_wheel import OneWheel
 from .node_params import flag, names, text
 from .params import choice, param, ParamsBase
 
@@ -178,6 +181,19 @@ def axis_settings(model: Model[Any], axis: int, values: Mapping[str, Any],
     gain = default_gain(model, axis) if math.isnan(v['feedback_gain']) else v['feedback_gain']
     integral = gain ** 2 / 4.0 if math.isnan(v['integral_gain']) else v['integral_gain']
     return AxisSettings(limits, gain, integral)
+
+
+def make_controller(model: Model[Any], axes: Sequence[AxisSettings]
+                    ) -> InverseDynamicsController | TwistBalance:
+    """Return the twist controller for ``model``: the balance loop for a robot that must be
+    balanced, else inverse dynamics with the axes' feedback and integral gains."""
+    if model.balancing:
+        if not isinstance(model, OneWheel):
+            raise ValueError(f'{model.kind}: must be balanced, but no balance controller '
+                             'exists for this kind')
+        return TwistBalance(model)
+    return InverseDynamicsController(model, [a.gain for a in axes],
+                                     [a.integral_gain for a in axes])
 
 
 def clipped(target: Sequence[float], limits: Sequence[AxisLimits]

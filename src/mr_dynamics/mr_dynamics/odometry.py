@@ -32,17 +32,24 @@ class EncoderOdometry:
         """Restart from ``pose`` with the current encoder readings as reference."""
         self.x, self.y, self.yaw = (float(p) for p in pose)
         self._last = np.array(wheel_positions, dtype=float)
+        self._gyro_yaw = self.yaw  # the gyro reads the true heading at a reset
         self.twist: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
-    def update(self, wheel_positions: FloatArray, dt: float = 0.0) -> None:
+    def update(self, wheel_positions: FloatArray, dt: float = 0.0,
+               gyro_yaw: float | None = None) -> None:
         """
         Integrate the motion since the previous readings [rad] taken ``dt`` [s] ago.
 
         The twist (:attr:`twist`) is that motion over ``dt``, as a robot's odometry computes it.
+        For a model whose encoders do not see yaw (``odometry_yaw_from_gyro``), the heading
+        change is that of ``gyro_yaw`` [rad], an integrated gyro's reading.
         """
         current = np.array(wheel_positions, dtype=float)
         dx, dy, dyaw = self.model.odometry_increment(self._last, current)
         self._last = current
+        if gyro_yaw is not None:
+            dyaw = wrap_angle(gyro_yaw - self._gyro_yaw)
+            self._gyro_yaw = gyro_yaw
         if dt > 0.0:
             self.twist = (dx / dt, dy / dt, dyaw / dt)
         if abs(dyaw) < 1e-9:  # second-order midpoint heading, exact in the limit

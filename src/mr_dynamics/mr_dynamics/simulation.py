@@ -17,7 +17,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from . import integrators
-from .models.base import FloatArray, Model, wrap_angle
+from .models.base import FloatArray, Model, wrap_angle, yaw_quaternion
 from .odometry import EncoderOdometry
 from .wheel_servo import DEFAULT_TIME_CONSTANT, WheelServo
 
@@ -131,6 +131,23 @@ class Simulation:
         self.x = self.model.zero_velocity(x) if zero_velocity else x
         self.odometry.reset(self.model.wheel_positions(self.x), (px, py, yaw))
 
+    def odometry_pose3d(self) -> tuple[tuple[float, float, float],
+                                       tuple[float, float, float, float]]:
+        """
+        Return the odometry pose: position [m] and orientation quaternion (x, y, z, w).
+
+        The heading is odometry's; a robot that leans reports its true tilt (an IMU's), so
+        the orientation is the true one turned about the vertical by odometry's yaw error.
+        """
+        px, py, yaw = self.odometry.pose()
+        if self.model.planar:
+            return (px, py, 0.0), yaw_quaternion(yaw)
+        _, (qx, qy, qz, qw) = self.model.pose3d(self.x)
+        _, _, ez, ew = yaw_quaternion(wrap_angle(yaw - self.model.pose(self.x)[2]))
+        # (0, 0, ez, ew) ⊗ (qx, qy, qz, qw): a rotation about the world z applied after q.
+        return (px, py, 0.0), (ew * qx - ez * qy, ew * qy + ez * qx, ew * qz + ez * qw,
+                               ew * qw - ez * qz)
+
     @property
     def command_stale(self) -> bool:
         """Whether no command is held, or the held one is older than ``command_timeout``."""
@@ -158,7 +175,12 @@ class Simulation:
         self.command_time_ns = self.time_ns
 
     def step(self) -> bool:
-        """Advance one step; False (and ``fault`` set) if the result is not finite."""
+        """
+        Advance one step; False once in a fault (``fault`` says why).
+
+        Non-finite results are not kept; the physical speed bound and the model's own fault
+        (a robot that fell) are checked at the odometry rate.
+        """
         if self.fault:
             return False
         u = self.applied_input()
@@ -175,10 +197,12 @@ class Simulation:
         self._state, self._x_array = x, None
         self.step_count += 1
         if self.step_count % self.odometry_every == 0:
+            gyro = self.model.pose(self.x)[2] if self.model.odometry_yaw_from_gyro else None
             self.odometry.update(self.model.wheel_positions(self.x),
-                                 self.odometry_every * self.dt)
+                                 self.odometry_every * self.dt, gyro)
             self._check_speed()
-        return True
+            self.fault = self.fault or self.model.fault(self.x)
+        return not self.fault
 
     def _check_speed(self) -> None:
         """Fault when a twist component exceeds ``speed_limit`` (a diverging integration)."""

@@ -59,15 +59,15 @@ def take(sim: Simulation) -> RobotSnapshot:
     finite = bool(np.all(np.isfinite(x)))
     position, orientation = model.pose3d(x)
     linear, angular = model.body_twist3d(x, u)
-    rate = model.twist_rate(x, u) if finite else (math.nan,) * 3
+    nan = (math.nan,) * 3
+    linear_rate, angular_rate = model.twist_rate3d(x, u) if finite else (nan, nan)
     slip = model.wheel_slip(x) if finite else None
     dc_motor = model.actuator_kind == 'dc_motor'
     return RobotSnapshot(
         time_ns=sim.time_ns, step=sim.step_count, kind=model.kind,
         position=position, orientation=orientation,
         linear_velocity=linear, angular_velocity=angular,
-        linear_acceleration=(float(rate[0]), float(rate[1]), 0.0),
-        angular_acceleration=(0.0, 0.0, float(rate[2])),
+        linear_acceleration=linear_rate, angular_acceleration=angular_rate,
         joint_names=sim.joint_names,
         wheel_position=model.wheel_positions(x).tolist(),
         wheel_velocity=model.wheel_speeds(x, u).tolist(),

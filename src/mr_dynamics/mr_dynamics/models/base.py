@@ -77,6 +77,11 @@ class Model(Generic[P]):
     inputs_drive_wheels: ClassVar[bool] = False
     #: The robot stays on the ground plane (z = 0, no roll or pitch); kinds that lean do not.
     planar: ClassVar[bool] = True
+    #: The wheel encoders do not observe yaw (forward_kinematics gives no yaw rate): odometry
+    #: takes its heading from a gyro, in simulation the true yaw rate.
+    odometry_yaw_from_gyro: ClassVar[bool] = False
+    #: Upright is unstable: a controller must balance the robot all the time (one_wheel).
+    balancing: ClassVar[bool] = False
 
     state_names: tuple[str, ...]
     input_names: tuple[str, ...]
@@ -142,6 +147,15 @@ class Model(Generic[P]):
         """Lower and upper bounds of each input (finite for every kind's defaults)."""
         n = len(self.input_names)
         return np.full(n, -math.inf), np.full(n, math.inf)
+
+    def fault(self, x: FloatArray) -> str:
+        """
+        Say why the model cannot go on from state ``x`` (e.g. 'fallen: ...'); '' while it can.
+
+        A simulator stops integrating with this message instead of running into the model's
+        singularity.
+        """
+        return ''
 
     def twist_rate(self, x: FloatArray, u: FloatArray) -> Twist:
         """
@@ -218,6 +232,16 @@ class Model(Generic[P]):
         """Base-frame linear [m/s] and angular [rad/s] velocity vectors."""
         vx, vy, wz = self.body_twist(x, u)
         return (vx, vy, 0.0), (0.0, 0.0, wz)
+
+    def twist_rate3d(self, x: FloatArray, u: FloatArray
+                     ) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """
+        Return the time derivatives of :meth:`body_twist3d` under input ``u``.
+
+        Linear [m/s²] and angular [rad/s²]; for planar kinds :meth:`twist_rate` in 3-D.
+        """
+        ax, ay, alpha = self.twist_rate(x, u)
+        return (ax, ay, 0.0), (0.0, 0.0, alpha)
 
     def wheel_speeds(self, x: FloatArray, u: FloatArray | None = None) -> FloatArray:
         """Wheel spin rates [rad/s], in the order of ``wheel_joint_names``."""

@@ -19,7 +19,7 @@ from sensor_msgs.msg import JointState
 
 from .. import bridge, config
 from ..config import ConfigError
-from ..control import AXES, InverseDynamicsController, reachable_velocity, TwistReference
+from ..control import AXES, reachable_velocity, TwistReference
 from ..ros import conversions as conv
 from ..ros.params import declare_read_only, model_from_node, node_parameters
 from ..ros.runner import run
@@ -46,8 +46,7 @@ class CmdVelBridge(Node):
         self.model = model
         self.stamped = p.enable_stamped_cmd_vel
         axes = [self._axis_settings(i) for i in range(len(AXES))]
-        self.controller = InverseDynamicsController(model, [a.gain for a in axes],
-                                                    [a.integral_gain for a in axes])
+        self.controller = bridge.make_controller(model, axes)
         self.reference = TwistReference([a.limits for a in axes])
         self.timeout_ns = p.ns(p.cmd_vel_timeout)
         self.timeline = bridge.Timeline(p.period_ns, p.ns(p.state_time_tolerance))
@@ -92,8 +91,10 @@ class CmdVelBridge(Node):
             f'{", ".join(config.non_defaults(model.params)) or "none"}; '
             f'cmd_vel ({msg_type.__name__}) -> wheel_commands '
             f'[{"V" if self.mode == WheelCommand.VOLTAGE else "N·m"}] at {p.rate:g} Hz; '
-            f'controls {", ".join(controlled)}; gains '
-            f'{np.round([a.gain for a in axes], 2).tolist()} 1/s; velocity limits '
+            f'controls {", ".join(controlled)}; '
+            + ('balanced by a gain-scheduled LQR; ' if model.balancing else
+               f'gains {np.round([a.gain for a in axes], 2).tolist()} 1/s; ')
+            + 'velocity limits '
             f'{[round(a.limits.max_velocity, 3) for a in axes]}; acceleration limits '
             f'{[round(a.limits.max_acceleration, 2) for a in axes]}')
 
@@ -104,7 +105,10 @@ class CmdVelBridge(Node):
             values[key] = declare_read_only(
                 self, f'{name}.{key}', math.nan, f'{name} {description} '
                 f'[{bridge.axis_unit(key, axis)}], {requirement} or NaN')
-        return bridge.axis_settings(self.model, axis, values, reachable_velocity(self.model, axis))
+        # A balanced robot reaches its speeds through the balance loop (a yaw rate through a
+        # lean), not by its actuators alone: no default velocity limit.
+        reachable = math.inf if self.model.balancing else reachable_velocity(self.model, axis)
+        return bridge.axis_settings(self.model, axis, values, reachable)
 
     # --- inputs ---------------------------------------------------------------------------
     def _warn(self, message: str, info: bool = False) -> None:
@@ -225,7 +229,7 @@ class CmdVelBridge(Node):
             return
         x = self.predictor.predict(now) if self.interface == 'effort' else self.predictor.x
         twist = np.array(self.model.body_twist(x, self._u if self.model.kinematic else None))
-        if fresh and not self._active:  # (re)start from where the robot is
+        if (fresh or self.model.balancing) and not self._active:  # (re)start from here
             self.reference.reset(twist * self.controller.controllable)
             self.controller.reset()
             self._active = True
@@ -233,7 +237,8 @@ class CmdVelBridge(Node):
             return
         target = self._target if fresh else np.zeros(3)
         self.reference.update(target, dt)
-        if not fresh and not self.reference.value.any() and np.all(np.abs(twist) < STOPPED):
+        if not (fresh or self.model.balancing) and not self.reference.value.any() and \
+                np.all(np.abs(twist) < STOPPED):
             self._u = np.zeros(len(self.model.input_names))
             # One last zero command, then stop commanding.
             self._publish_velocity(now) if self.interface == 'velocity' else self._publish(now)

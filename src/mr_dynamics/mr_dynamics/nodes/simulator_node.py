@@ -28,7 +28,6 @@ from std_srvs.srv import SetBool
 from tf2_msgs.msg import TFMessage
 
 from .. import config, pacing, snapshot, stability
-from ..models.base import yaw_quaternion
 from ..node_params import SimulatorParams
 from ..ros import conversions as conv
 from ..ros.params import model_from_node, node_parameters
@@ -284,10 +283,11 @@ class SimulatorNode(Node):
             response.success, response.message = False, (
                 f'set_pose: pose {values} must be finite with a non-zero quaternion')
             return response
-        if self.sim.model.planar and (abs(p.z) > 1e-9 or max(abs(roll), abs(pitch)) > 1e-9):
+        if abs(p.z) > 1e-9 or max(abs(roll), abs(pitch)) > 1e-9:
+            lean = '' if self.sim.model.planar else ' (a lean is kept as it is)'
             response.success, response.message = False, (
-                f'set_pose: position.z = {p.z:g}, roll = {roll:g}, pitch = {pitch:g}: must be 0 '
-                f'for the planar {self.sim.model.kind}')
+                f'set_pose: position.z = {p.z:g}, roll = {roll:g}, pitch = {pitch:g}: must be 0: '
+                f'it moves the {self.sim.model.kind} on the ground plane (x, y, yaw){lean}')
             return response
         with self._lock:
             self.sim.teleport(p.x, p.y, conv.yaw_from_quaternion(q), request.zero_velocity)
@@ -430,10 +430,9 @@ class SimulatorNode(Node):
         model = sim.model
         u = sim.applied_input()
         if self._listened(self._pub_odom) or self.publish_tf:
-            px, py, yaw = sim.odometry.pose()
             vx, vy, wz = sim.odometry.twist
-            odom = conv.fill_odometry(self._odom_msg, stamp, (px, py, 0.0),
-                                      yaw_quaternion(yaw), (vx, vy, 0.0), (0.0, 0.0, wz))
+            odom = conv.fill_odometry(self._odom_msg, stamp, *sim.odometry_pose3d(),
+                                      (vx, vy, 0.0), (0.0, 0.0, wz))
             self._pub_odom.publish(odom)
             if self.publish_tf:
                 conv.fill_transform(self._tf_msg.transforms[0], odom)
