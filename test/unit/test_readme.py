@@ -74,3 +74,11 @@ def test_the_drive_example_is_the_one_in_the_readme():
     with open(os.path.join(ROOT, 'examples', 'drive.py'), encoding='utf-8') as stream:
         body = ''.join(stream.readlines()[3:])  # past the licence header and the docstring
     assert f'```python\n{body}```' in readme()
+
+
+def test_the_node_parameter_tables_are_current():
+    from mr_dynamics.bridge import BridgeParams
+    from mr_dynamics.node_params import SimulatorParams
+    from mr_dynamics.tools.params_doc import node_markdown
+    for schema in (SimulatorParams, BridgeParams):
+        assert node_markdown(schema) in readme(), schema.__name__

@@ -1,6 +1,7 @@
 # Copyright 2026 mr_dynamics developers
 # SPDX-License-Identifier: Apache-2.0
-"""Balance controller of the one-wheel robot: gain-scheduled LQR about steady turns (no ROS).
+"""
+Balance controller of the one-wheel robot: gain-scheduled LQR about steady turns (no ROS).
 
 The error state is z = (lean θ, lean rate θ̇, yaw rate φ̇, spin rate ψ̇, rotor rate β̇); yaw,
 position and wheel angles do not enter the dynamics. The reference for a commanded forward
@@ -68,7 +69,7 @@ class BalanceDesign:
 
 def linearise(model: OneWheel, x: FloatArray, states: tuple[int, ...]
               ) -> tuple[FloatArray, FloatArray]:
-    """(A, B) of the states ``states`` at ``x`` with zero input, by central differences."""
+    """Return (A, B) of the states ``states`` at ``x`` with zero input, by central differences."""
     zero = np.zeros(len(model.input_names))
     columns = []
     for i in states:
@@ -88,8 +89,11 @@ def linearise(model: OneWheel, x: FloatArray, states: tuple[int, ...]
 
 
 def invariant_direction(a: FloatArray, b: FloatArray) -> FloatArray:
-    """Unit w with wᵀA = 0 and wᵀB = 0 (the uncontrollable heading momentum), or zeros if
-    [A B] has full rank."""
+    """
+    Return the unit w with wᵀA = 0 and wᵀB = 0 (the uncontrollable heading momentum).
+
+    Zeros if [A B] has full rank.
+    """
     left, values, _ = np.linalg.svd(np.hstack([a, b]))
     if values[-1] > 1e-9 * values[0]:
         return np.zeros(len(a))
@@ -97,8 +101,12 @@ def invariant_direction(a: FloatArray, b: FloatArray) -> FloatArray:
 
 
 def design(model: OneWheel, speed: float, lean: float = 0.0) -> BalanceDesign:
-    """LQR about the steady turn at forward ``speed`` [m/s] and ``lean`` [rad] (upright
-    rolling by default, and where that lean has no steady turn)."""
+    """
+    Design the LQR about the steady turn at forward ``speed`` [m/s] and ``lean`` [rad].
+
+    The linearisation point is upright rolling by default, and where that lean has no steady
+    turn.
+    """
     x = model.default_state()
     x[SPIN_RATE] = speed / model.params.wheel_radius
     try:
@@ -136,7 +144,7 @@ class BalanceController:
         self._reference: tuple[float, float, float] = (0.0, 0.0, 0.0)  # speed, yaw rate, lean
 
     def design_for(self, speed: float, lean: float) -> BalanceDesign:
-        """The cached design nearest to (``speed`` [m/s], ``lean`` [rad]) on the grid."""
+        """Return the cached design nearest to (``speed`` [m/s], ``lean`` [rad]) on the grid."""
         key = (round(speed / self.speed_step), round(lean / self.lean_step))
         if key not in self._designs:
             self._designs[key] = design(self.model, key[0] * self.speed_step,
@@ -156,8 +164,12 @@ class BalanceController:
         return lean
 
     def command(self, x: FloatArray, speed: float, yaw_rate: float) -> FloatArray:
-        """(drive_torque, reaction_torque) [N·m] at state ``x`` for the commanded forward
-        ``speed`` [m/s] and ``yaw_rate`` [rad/s], saturated at the input limits."""
+        """
+        Return (drive_torque, reaction_torque) [N·m] at state ``x`` for a commanded twist.
+
+        The command is the forward ``speed`` [m/s] and ``yaw_rate`` [rad/s]; the torques are
+        saturated at the input limits.
+        """
         model = self.model
         lean_ref = self.reference_lean(speed, yaw_rate)
         spin_ref = speed / model.params.wheel_radius

@@ -185,8 +185,12 @@ def axis_settings(model: Model[Any], axis: int, values: Mapping[str, Any],
 
 def make_controller(model: Model[Any], axes: Sequence[AxisSettings]
                     ) -> InverseDynamicsController | TwistBalance:
-    """Return the twist controller for ``model``: the balance loop for a robot that must be
-    balanced, else inverse dynamics with the axes' feedback and integral gains."""
+    """
+    Return the twist controller for ``model``.
+
+    That is the balance loop for a robot that must be balanced, else inverse dynamics with the
+    axes' feedback and integral gains.
+    """
     if model.balancing:
         if not isinstance(model, OneWheel):
             raise ValueError(f'{model.kind}: must be balanced, but no balance controller '

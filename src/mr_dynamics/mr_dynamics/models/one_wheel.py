@@ -1,6 +1,7 @@
 # Copyright 2026 mr_dynamics developers
 # SPDX-License-Identifier: Apache-2.0
-"""One-wheel robot: rolling disk, carrier and reaction wheel, by Kane's method (reference §9).
+"""
+One-wheel robot: rolling disk, carrier and reaction wheel, by Kane's method (reference §9).
 
 The robot of the IJSETR 2015 paper (seed 002), with the equations corrected in reference §9.3:
 a thin disk (mass M, radius R, diametral inertia I_D, axial J_D) rolls without slipping on a
@@ -66,7 +67,8 @@ Vector3 = tuple[float, float, float]
 
 @dataclasses.dataclass(frozen=True)
 class OneWheelParams(ParamsBase):
-    """Parameters of ``one_wheel`` (defaults: the paper's robot, reference §9.2).
+    """
+    Parameters of ``one_wheel`` (defaults: the paper's robot, reference §9.2).
 
     Printed in the paper: M = 1.81 kg, R = 0.215 m, m = m_c + m_w = 1.5 kg. Chosen, since the
     paper prints no inertias: a thin uniform disk (I_D = M R²/4, J_D = M R²/2); m split 1.0 kg
@@ -201,8 +203,12 @@ class OneWheel(Model[OneWheelParams]):
         return (YAW_RATE, LEAN_RATE, SPIN_RATE, ROTOR_RATE)
 
     def steady_turn_lean(self, speed: float, yaw_rate: float) -> float:
-        """Lean [rad] of the steady turn at forward ``speed`` [m/s] and ``yaw_rate`` [rad/s]
-        without torques (lean acceleration zero, §9.1 test 2); ValueError if beyond 80°."""
+        """
+        Return the lean [rad] of the steady turn at ``speed`` [m/s] and ``yaw_rate`` [rad/s].
+
+        ``speed`` is the forward speed; the turn is without torques (lean acceleration zero,
+        §9.1 test 2). ValueError if the lean is beyond 80°.
+        """
         spin_rate = speed / self.params.wheel_radius
 
         def lean_accel(lean: float) -> float:
@@ -218,9 +224,13 @@ class OneWheel(Model[OneWheelParams]):
         return _bisect(lean_accel, 0.0, end)
 
     def steady_turn_yaw_rate(self, speed: float, lean: float) -> float:
-        """Yaw rate [rad/s] of the steady turn at forward ``speed`` [m/s] and ``lean`` [rad]:
-        the smaller root of the lean acceleration, a quadratic in the yaw rate (§9.1 test 2);
-        ValueError if there is none (too slow to hold that lean)."""
+        """
+        Return the yaw rate [rad/s] of the steady turn at ``speed`` [m/s] and ``lean`` [rad].
+
+        ``speed`` is the forward speed. The yaw rate is the smaller root of the lean
+        acceleration, a quadratic in the yaw rate (§9.1 test 2); ValueError if there is none
+        (too slow to hold that lean).
+        """
         spin_rate = speed / self.params.wheel_radius
 
         def lean_accel(yaw_rate: float) -> float:
@@ -237,8 +247,12 @@ class OneWheel(Model[OneWheelParams]):
         return -2.0 * c / (b + math.copysign(math.sqrt(discriminant), b))
 
     def moving_state(self, twist: Sequence[float], u: FloatArray | None = None) -> FloatArray:
-        """The steady turn at the origin with forward speed twist[0] [m/s] and yaw rate
-        twist[2] [rad/s] (upright rolling when it is 0); twist[1] is ignored."""
+        """
+        Return the steady turn at the origin with the forward speed and yaw rate of ``twist``.
+
+        Forward speed twist[0] [m/s] and yaw rate twist[2] [rad/s] (upright rolling when it is
+        0); twist[1] is ignored.
+        """
         speed, yaw_rate = float(twist[0]), float(twist[2])
         x = self.default_state()
         x[LEAN] = self.steady_turn_lean(speed, yaw_rate)
@@ -260,8 +274,11 @@ class OneWheel(Model[OneWheelParams]):
 
     def body_twist3d(self, x: FloatArray, u: FloatArray | None = None
                      ) -> tuple[Vector3, Vector3]:
-        """Velocity of the contact point (R ψ̇, 0, 0) [m/s] and angular velocity of the lean
-        frame (θ̇, φ̇ sin θ, φ̇ cos θ) [rad/s], both in base_link."""
+        """
+        Return the contact point's velocity [m/s] and the lean frame's angular velocity [rad/s].
+
+        They are (R ψ̇, 0, 0) and (θ̇, φ̇ sin θ, φ̇ cos θ), both in base_link.
+        """
         lean, yaw_rate = float(x[LEAN]), float(x[YAW_RATE])
         return ((self.params.wheel_radius * float(x[SPIN_RATE]), 0.0, 0.0),
                 (float(x[LEAN_RATE]), yaw_rate * math.sin(lean), yaw_rate * math.cos(lean)))
@@ -286,7 +303,8 @@ class OneWheel(Model[OneWheelParams]):
         """(drive torque T_d, reaction torque T_w) [N·m], saturated."""
         return np.array(list(self._saturated(u)), dtype=float)
 
-    def forward_kinematics(self, wheel_speeds: Sequence[float]) -> tuple[float, float, float]:
+    def forward_kinematics(self, wheel_speeds: FloatArray | Sequence[float]
+                           ) -> tuple[float, float, float]:
         """(R ψ̇, 0, 0): the disk encoder gives the distance; no encoder sees yaw."""
         return self.params.wheel_radius * float(wheel_speeds[0]), 0.0, 0.0
 

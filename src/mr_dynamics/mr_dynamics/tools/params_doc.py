@@ -3,11 +3,12 @@
 """
 Print the README's kinds-and-parameters section (Markdown) from the parameter dataclasses.
 
-    python -m mr_dynamics.tools.params_doc > /tmp/kinds.md
+    python -m mr_dynamics.tools.params_doc [kinds | simulator | bridge] > /tmp/section.md
 """
 
 from __future__ import annotations
 
+import sys
 from typing import Any
 
 from .. import models
@@ -87,8 +88,13 @@ def node_markdown(cls: Any) -> str:
 
 
 def main() -> None:
-    """Print :func:`markdown`."""
-    print(markdown(), end='')
+    """Print the section named on the command line: kinds (default), simulator or bridge."""
+    which = sys.argv[1] if len(sys.argv) > 1 else 'kinds'
+    sections = {'kinds': markdown, 'simulator': lambda: node_markdown(SimulatorParams),
+                'bridge': lambda: node_markdown(BridgeParams)}
+    if which not in sections:
+        sys.exit(f'params_doc: section = {which!r}: must be one of {", ".join(sections)}')
+    print(sections[which](), end='')
 
 
 if __name__ == '__main__':
