@@ -90,11 +90,11 @@ def node_markdown(cls: Any) -> str:
 def main() -> None:
     """Print the section named on the command line: kinds (default), simulator or bridge."""
     which = sys.argv[1] if len(sys.argv) > 1 else 'kinds'
-    sections = {'kinds': markdown, 'simulator': lambda: node_markdown(SimulatorParams),
-                'bridge': lambda: node_markdown(BridgeParams)}
-    if which not in sections:
-        sys.exit(f'params_doc: section = {which!r}: must be one of {", ".join(sections)}')
-    print(sections[which](), end='')
+    schemas: dict[str, Any] = {'simulator': SimulatorParams, 'bridge': BridgeParams}
+    if which != 'kinds' and which not in schemas:
+        sys.exit(f'params_doc: section = {which!r}: must be one of kinds, '
+                 f'{", ".join(schemas)}')
+    print(markdown() if which == 'kinds' else node_markdown(schemas[which]), end='')
 
 
 if __name__ == '__main__':
