@@ -34,8 +34,8 @@ from .control import (AXES, AxisLimits, default_gain, InverseDynamicsController,
                       with_default_acceleration)
 from .models.base import FloatArray, Model
 from .models.one_wheel import OneWheel
-from .node_params import flag, names, text
-from .params import choice, param, ParamsBase
+from .node_params import flag, RobotNodeParams, text
+from .params import choice, param
 
 MAX_RATE = 10_000.0
 """Highest wheel command rate [Hz]: ten commands per 1 ms simulator step is already useless."""
@@ -55,14 +55,10 @@ CMD_VEL_TYPES = {False: 'geometry_msgs/msg/Twist', True: 'geometry_msgs/msg/Twis
 
 
 @dataclasses.dataclass(frozen=True)
-class BridgeParams(ParamsBase):
+class BridgeParams(RobotNodeParams):
     """The bridge's scalar parameters (per-axis limits and gains: :func:`axis_settings`)."""
 
     SECTION = 'cmd_vel_bridge'
-    robot_file: str = text('', 'robot YAML read when no model.* parameters are given '
-                           '(empty: the installed diff_drive.yaml)')
-    joints: tuple[str, ...] = names("wheel joint names in the model's wheel order (empty: "
-                                    "the model's names)")
     enable_stamped_cmd_vel: bool = flag(False, 'cmd_vel is geometry_msgs/TwistStamped '
                                         '(diff_drive_controller style) instead of Twist')
     joint_commands_topic: str = text('/robot_joint_commands', 'where velocity commands go '

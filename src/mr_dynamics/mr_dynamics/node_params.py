@@ -92,14 +92,20 @@ MODES = ('realtime', 'fast', 'lockstep')
 
 
 @dataclasses.dataclass(frozen=True)
-class SimulatorParams(ParamsBase):
-    """Parameters of the ``simulator`` node (the robot itself comes from ``model.*``)."""
+class RobotNodeParams(ParamsBase):
+    """Where a node that loads a robot finds it (the robot itself comes from ``model.*``)."""
 
-    SECTION = 'simulator'
     robot_file: str = text('', 'robot YAML read when no model.* parameters are given '
                            '(empty: the installed diff_drive.yaml)')
     joints: tuple[str, ...] = names("wheel joint names in the model's wheel order (empty: "
                                     "the model's names)")
+
+
+@dataclasses.dataclass(frozen=True)
+class SimulatorParams(RobotNodeParams):
+    """Parameters of the ``simulator`` node."""
+
+    SECTION = 'simulator'
     dt: float = param(0.001, 's', 'integration step', gt=0.0)
     integrator: str = choice('rk4', METHODS, 'integration method')
     unstable_dt: str = choice('error', ('error', 'warn'), "a dt beyond the integrator's "
