@@ -54,7 +54,7 @@ mr_patch_cmake_exports() {
   local py_inc np_inc
   py_inc=$("$MR_VENV/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["include"])')
   np_inc=$("$MR_VENV/bin/python" -c 'import numpy; print(numpy.get_include())')
-  grep -l '/opt/python/cp311-cp311' "$MR_VENV"/share/*/cmake/*Export.cmake 2>/dev/null \
+  { grep -l '/opt/python/cp311-cp311' "$MR_VENV"/share/*/cmake/*Export.cmake 2>/dev/null || true; } \
     | xargs -r sed -i \
       -e "s#/opt/python/cp311-cp311/lib/python3.11/site-packages/numpy/_core/include#$np_inc#g" \
       -e "s#/opt/python/cp311-cp311/include/python3.11#$py_inc#g"
