@@ -32,17 +32,22 @@ def main() -> None:
     print('|---|---|---|---|')
     for name in sorted(f for f in os.listdir(ROBOTS) if f.endswith('.yaml')):
         model, joints = config.load_robot(os.path.join(ROBOTS, name))
-        u = np.full(len(model.input_names), 0.05)
+        # A robot that must be balanced rolls unforced, self-stable at 2 m/s; the others drive.
+        u = np.zeros(len(model.input_names)) if model.balancing else \
+            np.full(len(model.input_names), 0.05)
+        start_state = model.moving_state((2.0, 0.0, 0.0)) if model.balancing else \
+            model.default_state()
         advance = integrators.list_stepper(model, 'rk4')
         alone, full = [], []
         for _ in range(args.repeats):
-            x = model.default_state().tolist()
+            x = start_state.tolist()
             ul = u.tolist()
             start = time.perf_counter()
             for _ in range(args.steps):
                 x = advance(x, ul, 1e-3)
             alone.append((time.perf_counter() - start) / args.steps * 1e6)
             sim = Simulation(model, joints, 1e-3, command_timeout=1e9, odometry_every=10)
+            sim.x = start_state
             sim.hold(u)
             start = time.perf_counter()
             for _ in range(args.steps):

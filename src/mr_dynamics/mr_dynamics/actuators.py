@@ -113,7 +113,8 @@ class TorqueActuator:
         lim = self.input_limit
         if lim == math.inf:
             return list(u), []
-        return [min(max(ui, -lim), lim) for ui in u], []
+        # Conditional expressions rather than min/max calls: this runs 4 times a step.
+        return [lim if ui > lim else -lim if ui < -lim else ui for ui in u], []
 
     def inputs_for_torques(self, tau: Sequence[float], w: Sequence[float]) -> list[float]:
         """Return the inputs that apply the wheel torques ``tau`` (unsaturated): the torques."""

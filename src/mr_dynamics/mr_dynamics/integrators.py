@@ -68,10 +68,15 @@ def list_stepper(model: Model[Any], method: str
     """
     Return ``advance(x, u, dt) -> x_next`` for ``model`` on plain lists of floats.
 
-    It goes through the model's ``f_list``: for wheeled kinds the same arithmetic as the array
-    path with several times less overhead, for the others ``f`` on arrays.
+    It goes through the model's own ``f_list`` where it declares one (``list_dynamics``: the
+    same arithmetic as the array path, several times less overhead for small systems), else
+    through ``f`` on arrays.
     """
     stepper(method)  # validates the name
+    if not model.list_dynamics:
+        array_step = _STEPPERS[method]
+        return lambda x, u, dt: array_step(model.f, np.array(x, dtype=float),
+                                           np.array(u, dtype=float), dt).tolist()
     list_step = _LIST_STEPPERS[method]
     return lambda x, u, dt: list_step(model.f_list, x, u, dt)
 

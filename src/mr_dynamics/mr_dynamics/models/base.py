@@ -82,6 +82,9 @@ class Model(Generic[P]):
     odometry_yaw_from_gyro: ClassVar[bool] = False
     #: Upright is unstable: a controller must balance the robot all the time (one_wheel).
     balancing: ClassVar[bool] = False
+    #: ``f_list`` is the kind's own list arithmetic (cheaper than arrays for small states);
+    #: otherwise the integrators step ``f`` on arrays.
+    list_dynamics: ClassVar[bool] = False
 
     state_names: tuple[str, ...]
     input_names: tuple[str, ...]
@@ -351,6 +354,7 @@ class WheeledModel(Model[AP]):
     """
 
     inputs_drive_wheels: ClassVar[bool] = True
+    list_dynamics: ClassVar[bool] = True
     mech_state_names: ClassVar[tuple[str, ...]]
     wheel_labels: ClassVar[tuple[str, ...]]
     wheel_angle_indices: ClassVar[tuple[int, ...]]

@@ -140,6 +140,7 @@ class OneWheel(Model[OneWheelParams]):
     wheel_joint_names = ('wheel_joint', 'reaction_wheel_joint')
     planar = False
     balancing = True
+    list_dynamics = True
     odometry_yaw_from_gyro = True
 
     def __init__(self, params: OneWheelParams) -> None:
