@@ -1,6 +1,6 @@
 # Copyright 2026 mr_dynamics developers
 # SPDX-License-Identifier: Apache-2.0
-"""Drive the simulated robot forward in a gentle arc for three seconds, then stop."""
+"""Drive the simulated robot along an arc for three seconds of sim time, then stop."""
 import rclpy
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
@@ -12,12 +12,22 @@ odom = []
 node.create_subscription(Odometry, 'odom', odom.append, 10)
 while not (cmd_vel.get_subscription_count() and odom):  # discovery takes a moment
     rclpy.spin_once(node, timeout_sec=0.1)
+
+
+def sim_time():
+    """Sim time [s] of the latest odometry."""
+    return odom[-1].header.stamp.sec + odom[-1].header.stamp.nanosec * 1e-9
+
+
 twist = Twist()
 twist.linear.x, twist.angular.z = 0.3, 0.5  # [m/s], [rad/s]
-end = node.get_clock().now().nanoseconds + 3_000_000_000
-while node.get_clock().now().nanoseconds < end:  # wall time: 20 Hz like a teleop
-    cmd_vel.publish(twist)
-    rclpy.spin_once(node, timeout_sec=0.05)
+started = None  # sim time when the robot started moving
+while started is None or sim_time() < started + 3.0:
+    cmd_vel.publish(twist)  # about 20 Hz, like a teleop
+    for _ in range(5):
+        rclpy.spin_once(node, timeout_sec=0.01)
+    if started is None and odom[-1].twist.twist.linear.x > 0.01:
+        started = sim_time()
 cmd_vel.publish(Twist())
 p = odom[-1].pose.pose.position
 print(f'odometry: x = {p.x:.2f} m, y = {p.y:.2f} m')

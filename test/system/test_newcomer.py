@@ -22,9 +22,9 @@ def test_the_drive_example_moves_the_robot(launch, ros_env):
                           env=ros_env, capture_output=True, text=True, timeout=60)
     assert done.returncode == 0, done.stderr
     x, y = (float(v) for v in re.search(r'x = (\S+) m, y = (\S+) m', done.stdout).groups())
-    # 0.3 m/s and 0.5 rad/s for 3 s: an arc of radius 0.6 m through 1.5 rad, to
-    # (0.60, 0.56) m, a little short of it after the acceleration ramps.
-    assert 0.45 < x < 0.62 and 0.35 < y < 0.58
+    # 0.3 m/s and 0.5 rad/s for 3 s from the first motion: an arc of radius 0.6 m through
+    # 1.5 rad, to (0.60, 0.56) m, give or take the acceleration ramp and the 20 Hz loop.
+    assert 0.45 < x < 0.66 and 0.35 < y < 0.62
 
 
 def test_the_shell_script_runs_a_command_with_everything_importable(ros_env):
