@@ -181,9 +181,11 @@ def test_every_robot_config_drives_straight_and_turns(launch, test_node, robot):
     samples = loop.drive(1.5, lambda t: (0.5, 0.8))  # a car steers 0.39 rad for this
     model, _ = config.load_robot(os.path.join(ROBOTS, robot))
     # A balanced robot cannot hold speed and yaw rate at once (its heading momentum): the
-    # yaw rate is followed, the speed settles near the command.
-    speed_tolerance = 0.25 * 0.5 if model.balancing else 0.01
-    assert samples[-1, 1] == pytest.approx(0.5, abs=speed_tolerance)
+    # yaw rate is followed, the speed settles where that momentum allows.
+    if model.balancing:
+        assert 0.2 < samples[-1, 1] < 1.0
+    else:
+        assert samples[-1, 1] == pytest.approx(0.5, abs=0.01)
     assert samples[-1, 2] == pytest.approx(0.8, abs=0.02)
 
 

@@ -65,6 +65,7 @@ def test_two_robots_started_seconds_apart_both_track_cmd_vel(launch, test_node):
         assert abs(v - 0.4) < 0.02 * 0.4 and abs(w - 0.2) < 0.02 * 0.2, (name, v, w)
         assert max(abs(s[1]) for s in samples) < 0.3, name  # never spinning
         ordered = sorted(gaps[name])
-        # On the one timeline: the median state is within one publish period (10 ms) of
-        # /clock (delivery order and a loaded machine make the tails longer).
-        assert abs(ordered[len(ordered) // 2]) < 0.010, (name, ordered[len(ordered) // 2])
+        # On the one timeline: an own timeline would be 3 s or more off. The follower stamps
+        # with the /clock time it stepped to; what is left at the receiver is CPU and delivery
+        # lag (with two simulators and two 1 kHz bridges on 2 cores: tens of ms).
+        assert abs(ordered[len(ordered) // 2]) < 0.1, (name, ordered[len(ordered) // 2])
