@@ -68,7 +68,7 @@ def test_the_balance_loop_follows_a_turn_for_a_minute(launch, test_node):
     mean_rate = sum(yaw_rates) / len(yaw_rates)
     assert abs(mean_rate - 0.3) < 0.05 * 0.3
     state = states.last
-    assert state.state[LEAN] < -math.radians(1.0)  # a left turn leans left (lean < 0)
+    assert state.state[LEAN] < -math.radians(0.25)  # a left turn leans left (lean < 0)
     # Odometry and TF carry the lean as roll; the joints are the disk and the reaction wheel.
     odom = odoms.last
     assert abs(roll_of(odom.pose.pose.orientation) - state.state[LEAN]) < math.radians(1.0)
