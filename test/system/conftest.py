@@ -5,6 +5,7 @@
 from __future__ import annotations
 
 import itertools
+import os
 
 import pytest
 import rclpy
@@ -12,6 +13,7 @@ import rclpy
 from harness import Process
 
 _counter = itertools.count()
+LOG_TAIL = 30  # lines of each process's log shown when a test fails
 
 
 @pytest.fixture(scope='session', autouse=True)
@@ -28,10 +30,21 @@ def test_node():
     node.destroy_node()
 
 
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    """Show the last lines each node process logged when a test fails."""
+    outcome = yield
+    report = outcome.get_result()
+    if report.when == 'call' and report.failed:
+        for proc in getattr(item, 'node_processes', ()):
+            tail = '\n'.join(proc.output().splitlines()[-LOG_TAIL:])
+            report.sections.append((f'last lines of {os.path.basename(proc.log_path)}', tail))
+
+
 @pytest.fixture
-def launch(ros_env, tmp_path):
+def launch(ros_env, tmp_path, request):
     """launch(name, *ros_args) starts a node process; all are stopped after the test."""
-    started = []
+    started = request.node.node_processes = []
 
     def start(name, *ros_args):
         proc = Process(name, list(ros_args), ros_env, str(tmp_path), f'{name}_{len(started)}')

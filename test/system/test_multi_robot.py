@@ -44,20 +44,24 @@ def test_two_robots_started_seconds_apart_both_track_cmd_vel(launch, test_node):
         test_node.create_subscription(RobotState, f'/{name}/robot_state', record(name), 10)
     spin_until(test_node, lambda: all(s.last for s in states.values()), 20.0)
     publishers = [test_node.create_publisher(Twist, f'/{name}/cmd_vel', 10) for name in states]
+    spin_until(test_node, lambda: all(p.get_subscription_count() for p in publishers), 20.0)
     command = Twist()
     command.linear.x, command.angular.z = 0.4, 0.2
-    start = seconds(clocks.last.clock)
+    moving_since = {}  # the sim time at which each robot started to move [s]
     tracked = {name: [] for name in states}
 
     def drive():
-        now = seconds(clocks.last.clock)
         for publisher in publishers:
             publisher.publish(command)
-        if now - start > 2.0:  # past the acceleration ramps
-            for name, latest in states.items():
-                tracked[name].append((latest.last.twist.linear.x, latest.last.twist.angular.z))
-        return now - start > 4.0
-    spin_until(test_node, drive, 30.0)
+        for name, latest in states.items():
+            now, twist = seconds(latest.last.header.stamp), latest.last.twist
+            if abs(twist.linear.x) > 0.01:
+                moving_since.setdefault(name, now)
+            if name in moving_since and 2.0 < now - moving_since[name] <= 4.0:  # past the ramps
+                tracked[name].append((twist.linear.x, twist.angular.z))
+        return all(name in moving_since and seconds(states[name].last.header.stamp)
+                   - moving_since[name] > 4.0 for name in states)
+    spin_until(test_node, drive, 40.0)
     for name, samples in tracked.items():
         assert samples, name
         v = sum(s[0] for s in samples) / len(samples)
