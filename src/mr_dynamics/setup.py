@@ -26,6 +26,9 @@ setup(
         'console_scripts': [
             'simulator = mr_dynamics.nodes.simulator_node:main',
             'cmd_vel_bridge = mr_dynamics.nodes.cmd_vel_bridge_node:main',
+            'recorder = mr_dynamics.nodes.recorder_node:main',
+            'player = mr_dynamics.nodes.player_node:main',
+            'plot = mr_dynamics.tools.plot:main',
         ],
     },
 )

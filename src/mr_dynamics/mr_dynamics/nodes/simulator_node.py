@@ -23,7 +23,7 @@ from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, Header
 from std_srvs.srv import SetBool
 from tf2_msgs.msg import TFMessage
 
@@ -126,6 +126,7 @@ class SimulatorNode(Node):
         self._pub_joints = self.create_publisher(JointState, 'joint_states', 10)
         self._pub_tf = self.create_publisher(TFMessage, '/tf', TF_QOS)
         self._pub_state = self.create_publisher(RobotState, 'robot_state', 10)
+        self._pub_applied = self.create_publisher(WheelCommand, 'applied_commands', 100)
         self._pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         hw_topic = p.hardware_joint_states_topic
         self._pub_hw = (self.create_publisher(JointState, hw_topic, qos_profile_sensor_data)
@@ -218,9 +219,22 @@ class SimulatorNode(Node):
                              f'command_timeout at sim time {self.sim.time_ns / 1e9:.3f} s')
                 return
             clipped = self.sim.hold(u)
+            self._publish_applied()
         if clipped:
             self._counters['saturated_values'] += clipped
             self._warn_throttled(f'{source}: {clipped} value(s) saturated at the actuator limits')
+
+    def _publish_applied(self) -> None:
+        """
+        Publish the command just held, stamped with the sim time of the first step it acts on.
+
+        The input history of a run, exactly as the steps saw it (saturated): replayed into a
+        lockstep simulator it reproduces the run bit for bit.
+        """
+        if self._listened(self._pub_applied):
+            self._pub_applied.publish(WheelCommand(
+                header=Header(stamp=conv.stamp(self.sim.time_ns)), mode=self._input_mode(),
+                joint_names=list(self.sim.command_names()), values=self.sim.command.tolist()))
 
     def _input_mode(self) -> int:
         return WheelCommand.VOLTAGE if self.sim.model.actuator_kind == 'dc_motor' \
