@@ -107,6 +107,9 @@ mr_setup() {
   # shellcheck disable=SC1091
   source "$MR_ROOT/install/setup.bash"
   set -u
+  # The package's executables (simulator, cmd_vel_bridge, recorder, player, plot) as commands,
+  # which is what `ros2 run mr_dynamics NAME` would start.
+  export PATH="$MR_ROOT/install/mr_dynamics/lib/mr_dynamics:$PATH"
   # Keep DDS discovery on this machine unless the user widened it.
   export ROS_AUTOMATIC_DISCOVERY_RANGE=${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}
 }

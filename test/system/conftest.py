@@ -43,11 +43,12 @@ def pytest_runtest_makereport(item, call):
 
 @pytest.fixture
 def launch(ros_env, tmp_path, request):
-    """launch(name, *ros_args) starts a node process; all are stopped after the test."""
+    """launch(name, *ros_args, args=()) starts a node process; all are stopped after the test."""
     started = request.node.node_processes = []
 
-    def start(name, *ros_args):
-        proc = Process(name, list(ros_args), ros_env, str(tmp_path), f'{name}_{len(started)}')
+    def start(name, *ros_args, args=()):
+        proc = Process(name, list(ros_args), ros_env, str(tmp_path), f'{name}_{len(started)}',
+                       args)
         started.append(proc)
         return proc
 

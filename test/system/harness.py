@@ -8,7 +8,7 @@ import os
 import signal
 import subprocess
 import time
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 from ament_index_python.packages import get_package_prefix
 import rclpy
@@ -27,14 +27,16 @@ class Process:
     """A node process with its output captured to a file."""
 
     def __init__(self, name: str, ros_args: list[str], env: dict[str, str], log_dir: str,
-                 tag: str) -> None:
+                 tag: str, args: Sequence[str] = ()) -> None:
+        """``args`` are the executable's own arguments, given before ``--ros-args``."""
         self.log_path = os.path.join(log_dir, f'{tag}.log')
         self._log = open(self.log_path, 'w')
-        self.proc = subprocess.Popen([executable(name), '--ros-args', *ros_args], env=env,
-                                     stdout=self._log, stderr=subprocess.STDOUT)
+        self.proc = subprocess.Popen([executable(name), *args, '--ros-args', *ros_args],
+                                     env=env, stdout=self._log, stderr=subprocess.STDOUT)
 
     def output(self) -> str:
-        self._log.flush()
+        if not self._log.closed:
+            self._log.flush()
         with open(self.log_path) as stream:
             return stream.read()
 
