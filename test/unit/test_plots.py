@@ -5,13 +5,12 @@
 from __future__ import annotations
 
 import matplotlib.image
-import numpy as np
-import pytest
-from rosbags.typesys.store import Nodetype
-
 from mr_dynamics import bags, models, plots, snapshot
 from mr_dynamics.simulation import Simulation
 from mr_dynamics.tools import plot as plot_tool
+import numpy as np
+import pytest
+from rosbags.typesys.store import Nodetype
 
 JOINTS = ('left_wheel_joint', 'right_wheel_joint')
 STEPS_PER_SAMPLE = 10   # 100 Hz of the 1 kHz simulation, as the simulator publishes
@@ -25,7 +24,7 @@ ROBOTS = {
 
 
 def blank(store, msgtype):
-    """A message of ``msgtype`` with every field zero or empty."""
+    """Return a message of ``msgtype`` with every field zero or empty."""
     fields = store.fielddefs[msgtype][1]
     return store.types[msgtype](**{name: _zero(store, node) for name, node in fields})
 
@@ -107,8 +106,9 @@ def record(writer, robot, namespace='/', seconds=2.0, receive_offset_ns=0):
             write('ground_truth', snap.time_ns, _odometry(
                 store, snap.time_ns, snap.position, snap.linear_velocity,
                 snap.angular_velocity))
-            write('odom', snap.time_ns, _odometry(store, snap.time_ns, sim.odometry.pose(),
-                                                   sim.odometry.twist, sim.odometry.twist))
+            odometry = sim.odometry
+            write('odom', snap.time_ns, _odometry(store, snap.time_ns, odometry.pose(),
+                                                  odometry.twist, odometry.twist))
             write('robot_state', snap.time_ns, _robot_state(store, snap))
             write('joint_states', snap.time_ns, _joint_state(store, snap))
         sim.step()
@@ -125,7 +125,7 @@ def robot_bag(request, tmp_path_factory):
 
 
 def positions(path, topic):
-    """(x, y) [m] of every Odometry on ``topic``, read from the bag without plots."""
+    """Read (x, y) [m] of every Odometry on ``topic`` from the bag, without plots."""
     msgs = [m for _, _, m in bags.read_messages(path, [topic])]
     return (np.array([m.pose.pose.position.x for m in msgs]),
             np.array([m.pose.pose.position.y for m in msgs]))
@@ -136,7 +136,7 @@ def lines_by_label(figure, axis=0):
 
 
 def assert_picture(path):
-    """A PNG of the fixed size with coloured data on it, not only axes and text."""
+    """Check a PNG: the fixed size, with coloured data on it, not only axes and text."""
     image = matplotlib.image.imread(path)
     assert image.shape[:2] == (500, 800)
     rgb = image[..., :3]

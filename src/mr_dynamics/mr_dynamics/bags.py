@@ -17,17 +17,17 @@ import os
 from pathlib import Path
 import re
 import shutil
-from typing import Any, Iterable, Iterator, Sequence
+from typing import Any, Iterable, Iterator, Literal, Sequence
 
 from rosbags.interfaces import Qos
 from rosbags.rosbag2 import Reader, ReaderError, StoragePlugin, Writer
 from rosbags.rosbag2.metadata import dump_qos_v9
-from rosbags.typesys import get_types_from_msg, Stores, get_typestore
+from rosbags.typesys import get_types_from_msg, get_typestore, Stores
 from rosbags.typesys.store import Typestore
 import yaml
 
 STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
-BAG_VERSION = 9  # rosbag2's metadata version for Jazzy
+BAG_VERSION: Literal[9] = 9  # rosbag2's metadata version for Jazzy
 _BUILTIN = {'bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16', 'uint16',
             'int32', 'uint32', 'int64', 'uint64', 'string', 'wstring', 'time', 'duration'}
 
@@ -54,7 +54,7 @@ def _definition_file(msgtype: str, dirs: Sequence[Path]) -> Path | None:
 
 
 def _nested_types(text: str, package: str) -> set[str]:
-    """The message types a .msg definition's fields name, as ``pkg/msg/Name``."""
+    """Return the message types a .msg definition's fields name, as ``pkg/msg/Name``."""
     nested = set()
     for line in text.splitlines():
         words = line.split('#', 1)[0].split()
@@ -94,7 +94,7 @@ def register(store: Typestore, msgtype: str, dirs: Sequence[Path] | None = None)
 
 
 def typestore(msgtypes: Iterable[str] = ()) -> Typestore:
-    """The ROS 2 Jazzy typestore plus ``msgtypes`` and this project's own messages."""
+    """Return the ROS 2 Jazzy typestore plus ``msgtypes`` and this project's own messages."""
     store = get_typestore(Stores.ROS2_JAZZY)
     dirs = definition_dirs()
     for msgtype in ('mr_dynamics_msgs/msg/WheelCommand', 'mr_dynamics_msgs/msg/RobotState',
@@ -254,7 +254,7 @@ class BagWriter:
 
 
 def _dump_qos(profiles: Sequence[Qos]) -> list[dict[str, Any]]:
-    """QoS profiles in metadata version 9's form (a list of mappings)."""
+    """Return QoS profiles in metadata version 9's form (a list of mappings)."""
     return [dict(p) for p in dump_qos_v9(list(profiles))]
 
 
@@ -269,7 +269,7 @@ def read_messages(path: str | os.PathLike[str], topics: Iterable[str] | None = N
     """
     store = store or typestore()
     try:
-        with Reader(path) as reader:
+        with Reader(Path(path)) as reader:
             wanted = [c for c in reader.connections if topics is None or c.topic in topics]
             for connection in wanted:
                 if connection.msgtype not in store.fielddefs:

@@ -83,8 +83,12 @@ class Run:
         """Sim time of ``series`` [s] from the run's first sample."""
         return (series.time_ns - self.start_ns) * 1e-9
 
+    def title(self, text: str) -> str:
+        """``text`` with the namespace, unless it is the root one."""
+        return text if self.namespace == '/' else f'{text} ({self.namespace})'
+
     def first(self, *suffixes: str) -> Series | None:
-        """The first of ``suffixes`` recorded, or None."""
+        """Return the first of ``suffixes`` recorded, or None."""
         return next((self.series[s] for s in suffixes if s in self.series), None)
 
 
@@ -138,7 +142,7 @@ EXTRACTORS: dict[str, Callable[[Any], Sample]] = {
 def bag_topics(path: str | os.PathLike[str]) -> dict[str, str]:
     """Topic -> message type of every topic in the bag; BagError names the path."""
     try:
-        with Reader(path) as reader:
+        with Reader(Path(path)) as reader:
             return {c.topic: c.msgtype for c in reader.connections}
     except (OSError, ValueError, ReaderError) as err:
         raise bags.BagError(f'{path}: cannot read the bag: {err}') from None
@@ -150,7 +154,7 @@ def normalise_namespace(namespace: str) -> str:
 
 
 def topic_in(namespace: str, suffix: str) -> str:
-    """The topic ``suffix`` in ``namespace``."""
+    """Return the topic ``suffix`` in ``namespace``."""
     return f'{namespace.rstrip("/")}/{suffix}'
 
 
@@ -165,7 +169,7 @@ def robot_namespaces(topics: Mapping[str, str]) -> list[str]:
 
 
 def choose_namespace(topics: Mapping[str, str], namespace: str | None, bag: str) -> str:
-    """The robot namespace to plot: the one given, or the only one; PlotError otherwise."""
+    """Choose the robot namespace to plot: the one given, or the only one (else PlotError)."""
     found = robot_namespaces(topics)
     wanted = ', '.join(f'.../{s}' for s in ROBOT_TOPICS)
     if not found:
@@ -254,10 +258,11 @@ def _has(series: Series | None, key: str) -> bool:
 def path_figure(run: Run) -> Figure:
     """x–y path of ground truth and encoder odometry, equal axes; the title gives the drift."""
     sources = [(s, label) for s, label in (('ground_truth', 'ground truth'),
-                                             ('odom', 'encoder odometry')) if s in run.series]
+                                           ('odom', 'encoder odometry'))
+               if s in run.series]
     if not sources:
         raise MissingData(f'no ground_truth or odom (nav_msgs/msg/Odometry) in {run.namespace}')
-    figure, (ax,) = _figure(f'x–y path ({run.namespace})', 1)
+    figure, (ax,) = _figure(run.title('x–y path'), 1)
     for suffix, label in sources:
         series = run.series[suffix]
         x, y = series.columns['x'], series.columns['y']
@@ -290,12 +295,12 @@ def velocity_figure(run: Run) -> Figure:
     lateral = any(np.any(s.columns['vy'] != 0.0) for s, _ in lines)
     axes_keys = [('vx', 'linear x [m/s]')] + ([('vy', 'linear y [m/s]')] if lateral else []) \
         + [('wz', 'angular z [rad/s]')]
-    figure, axes = _figure(f'commanded vs achieved velocity ({run.namespace})', len(axes_keys))
+    figure, axes = _figure(run.title('commanded vs achieved velocity'),
+                           len(axes_keys))
     for ax, (key, label) in zip(axes, axes_keys):
         for series, kind in lines:
-            style = {'drawstyle': 'steps-post'} if kind == 'commanded' else {}
             ax.plot(run.time(series), series.columns[key], label=f'{kind} ({series.topic})',
-                    **style)
+                    drawstyle='steps-post' if kind == 'commanded' else 'default')
         ax.set_ylabel(label)
         ax.legend(loc='best', fontsize='small')
     return figure

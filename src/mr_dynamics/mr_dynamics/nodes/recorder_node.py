@@ -35,7 +35,7 @@ EARLY_LIMIT = 10_000  # messages held while sim time has not started (latched on
 
 
 def parse_options(argv: list[str]) -> argparse.Namespace:
-    """The command line without its ROS arguments; exits 2 with one line when it is wrong."""
+    """Parse the command line without its ROS arguments; exit 2 with one line if wrong."""
     parser = argparse.ArgumentParser(
         prog='recorder', description='Record topics to a rosbag2 bag (mcap or sqlite3).')
     parser.add_argument('topics', nargs='*', metavar='TOPIC', help='topics to record')
@@ -65,7 +65,7 @@ def parse_options(argv: list[str]) -> argparse.Namespace:
 
 
 def message_class(msgtype: str) -> Any:
-    """The Python class of ``pkg/msg/Name``; ImportError when it is not installed."""
+    """Return the Python class of ``pkg/msg/Name``; ImportError when not installed."""
     package, kind, name = msgtype.split('/')
     return getattr(importlib.import_module(f'{package}.{kind}'), name)
 

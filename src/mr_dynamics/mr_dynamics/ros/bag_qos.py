@@ -39,7 +39,7 @@ def _duration(value: QosTime) -> Duration:
 
 
 def to_bag(profile: QoSProfile) -> Qos:
-    """A publisher's offered QoS as a bag's ``offered_qos_profiles`` entry."""
+    """Convert a publisher's offered QoS to a bag's ``offered_qos_profiles`` entry."""
     return Qos(_HISTORY.get(profile.history, QosHistory.KEEP_LAST), int(profile.depth),
                _RELIABILITY.get(profile.reliability, QosReliability.RELIABLE),
                _DURABILITY.get(profile.durability, QosDurability.VOLATILE),
@@ -50,7 +50,7 @@ def to_bag(profile: QoSProfile) -> Qos:
 
 
 def from_bag(profile: Qos) -> QoSProfile:
-    """The rclpy profile that re-offers a recorded one (a latched topic re-latches)."""
+    """Return the rclpy profile that re-offers a recorded one (a latched topic re-latches)."""
     reliability = {v: k for k, v in _RELIABILITY.items()}
     durability = {v: k for k, v in _DURABILITY.items()}
     return QoSProfile(
@@ -62,7 +62,7 @@ def from_bag(profile: Qos) -> QoSProfile:
 
 def subscription_qos(offered: Sequence[QoSProfile]) -> QoSProfile:
     """
-    The recorder's subscription for a topic with these publishers, as rosbag2 adapts it.
+    Return the recorder's subscription QoS for a topic's publishers, as rosbag2 adapts it.
 
     Reliable unless a publisher is best effort; transient local when every publisher is
     (so that latched messages sent before the recorder started are received).

@@ -18,7 +18,7 @@ from mr_dynamics import bags, plots
 
 
 def parser() -> argparse.ArgumentParser:
-    """The command line."""
+    """Build the command-line parser."""
     cli = argparse.ArgumentParser(
         prog='plot', description='Draw PNG figures of a run from a rosbag2 bag: x-y path, '
         'commanded vs achieved velocity, wheels, motors, slip, energy.')

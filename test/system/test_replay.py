@@ -1,0 +1,252 @@
+# Copyright 2026 mr_dynamics developers
+# SPDX-License-Identifier: Apache-2.0
+"""The player as a process: playback with the recorded QoS, and lockstep replay (issue 11)."""
+
+from __future__ import annotations
+
+import os
+import re
+import time
+
+from geometry_msgs.msg import Twist
+from harness import Latest, Process, ROBOTS, spin_for, spin_until
+from mr_dynamics import bags
+from mr_dynamics.ros import bag_qos
+from nav_msgs.msg import Odometry
+import pytest
+import rclpy
+from rclpy.qos import DurabilityPolicy, QoSProfile
+from rclpy.serialization import serialize_message
+from rosbags.rosbag2 import Reader
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Header, String
+
+DIFF_DRIVE = os.path.join(ROBOTS, 'diff_drive.yaml')
+T0 = 1_700_000_000_000_000_000  # [ns] first receive time of the hand-made bag (wall-like)
+FAST_PERIOD = 10_000_000  # [ns] the 100 Hz topic
+FAST_COUNT = 400  # 4 s of it
+SLOW_EVERY = 10  # the 10 Hz topic: one message per ten fast ones
+LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+APPLIED = '/rec/applied_commands'
+TRUTH = '/rec/ground_truth'
+
+
+class Received:
+    """Subscription callback keeping ``(wall time [s], message)`` of every message."""
+
+    def __init__(self) -> None:
+        self.items: list[tuple[float, object]] = []
+
+    def __call__(self, msg: object) -> None:
+        self.items.append((time.monotonic(), msg))
+
+    @property
+    def messages(self) -> list:
+        return [msg for _, msg in self.items]
+
+
+def write_plain_bag(path) -> str:
+    """A latched String at T0, a 100 Hz Header (frame_id = index) and a 10 Hz String."""
+    writer = bags.BagWriter(path)
+    writer.add_topic('/latched', 'std_msgs/msg/String', [bag_qos.to_bag(LATCHED)])
+    writer.add_topic('/fast', 'std_msgs/msg/Header', [bag_qos.to_bag(QoSProfile(depth=10))])
+    writer.add_topic('/slow', 'std_msgs/msg/String', [bag_qos.to_bag(QoSProfile(depth=10))])
+    writer.write('/latched', T0, serialize_message(String(data='the map')))
+    for i in range(FAST_COUNT):
+        time_ns = T0 + i * FAST_PERIOD
+        writer.write('/fast', time_ns, serialize_message(Header(frame_id=str(i))))
+        if i % SLOW_EVERY == 0:
+            writer.write('/slow', time_ns, serialize_message(String(data=str(i))))
+    writer.close()
+    return str(path)
+
+
+def wait_exit(node, proc, timeout: float) -> int:
+    """Spin ``node`` until ``proc`` exits; its exit code."""
+    spin_until(node, lambda: not proc.alive(), timeout)
+    spin_for(node, 0.3)  # the last messages in flight
+    return proc.proc.wait()
+
+
+def test_plays_with_the_recorded_qos_at_the_rate_and_on_a_clock(launch, test_node, tmp_path):
+    bag = write_plain_bag(tmp_path / 'plain')
+    fast, clocks, slow, late = Received(), Received(), Latest(), Latest()
+    test_node.create_subscription(Header, '/fast', fast, QoSProfile(depth=FAST_COUNT))
+    test_node.create_subscription(Clock, '/clock', clocks, QoSProfile(depth=FAST_COUNT))
+    test_node.create_subscription(String, '/slow', slow, QoSProfile(depth=100))
+    player = launch('player', args=[bag, '--rate', '2', '--clock', '100', '--delay', '1'])
+    spin_until(test_node, lambda: len(fast.items) >= 50, 15.0)
+    # Subscribed long after the latched message was sent: transient local delivers it.
+    test_node.create_subscription(String, '/latched', late, LATCHED)
+    spin_until(test_node, lambda: late.messages, 5.0)
+    assert wait_exit(test_node, player, 15.0) == 0
+    assert [m.data for m in late.messages] == ['the map']
+    assert [int(m.frame_id) for m in fast.messages] == list(range(FAST_COUNT))  # reliable
+    assert [m.data for m in slow.messages] == [str(i) for i in range(0, FAST_COUNT, SLOW_EVERY)]
+    # At rate 2 the 3.99 s of the bag take about 2 s (loose: a loaded 2-core machine).
+    span = fast.items[-1][0] - fast.items[0][0]
+    recorded_span = (FAST_COUNT - 1) * FAST_PERIOD / 1e9
+    assert 0.8 * recorded_span / 2 < span < 1.25 * recorded_span / 2
+    # /clock: the bag's timeline from its first message, a tick every 2/100 s of bag time,
+    # advancing twice as fast as the wall clock.
+    ticks = [m.clock.sec * 10**9 + m.clock.nanosec for m in clocks.messages]
+    assert ticks[0] == T0 and ticks[-1] <= T0 + (FAST_COUNT - 1) * FAST_PERIOD
+    assert {b - a for a, b in zip(ticks, ticks[1:])} == {20_000_000}
+    wall = clocks.items[-1][0] - clocks.items[0][0]
+    assert 1.6 < (ticks[-1] - ticks[0]) / 1e9 / wall < 2.5
+    assert 'played 441 messages of 3 topic(s)' in player.output()
+
+
+def test_start_offset_topics_and_remap_select_what_is_played(launch, test_node, tmp_path):
+    bag = write_plain_bag(tmp_path / 'plain')
+    fast, renamed, slow, latched = Latest(), Latest(), Latest(), Latest()
+    test_node.create_subscription(Header, '/fast', fast, QoSProfile(depth=FAST_COUNT))
+    test_node.create_subscription(String, '/renamed', renamed, QoSProfile(depth=100))
+    test_node.create_subscription(String, '/slow', slow, QoSProfile(depth=100))
+    test_node.create_subscription(String, '/latched', latched, LATCHED)
+    player = launch('player', args=[bag, '--start-offset', '2.5', '--topics', '/fast', '/slow',
+                                    '--remap', '/slow:=/renamed', '--rate', '4', '--delay', '1'])
+    assert wait_exit(test_node, player, 15.0) == 0
+    assert [int(m.frame_id) for m in fast.messages] == list(range(250, FAST_COUNT))
+    assert [m.data for m in renamed.messages] == [str(i) for i in range(250, FAST_COUNT,
+                                                                        SLOW_EVERY)]
+    assert not slow.messages and not latched.messages
+
+
+def test_bad_arguments_give_one_line_and_exit_code_2(launch, tmp_path):
+    bag = write_plain_bag(tmp_path / 'plain')
+    cases = {'no such bag directory': [str(tmp_path / 'missing')],
+             '--rate = 0: must be a finite number > 0': [bag, '--rate', '0'],
+             '--topics /nowhere: not in': [bag, '--topics', '/nowhere'],
+             '--lockstep takes one mr_dynamics_msgs/msg/WheelCommand topic (found none)':
+                 [bag, '--lockstep']}
+    procs = {text: launch('player', args=args) for text, args in cases.items()}
+    for text, proc in procs.items():
+        assert proc.proc.wait(20) == 2
+        line, = proc.output().strip().splitlines()
+        assert line.startswith('[player] error: ') and text in line
+
+
+# --- lockstep replay -----------------------------------------------------------------------
+def subscribed(node, topic: str, name: str) -> bool:
+    """Whether a node called ``name`` subscribes to ``topic``."""
+    return any(info.node_name == name for info in node.get_subscriptions_info_by_topic(topic))
+
+
+@pytest.fixture(scope='module')
+def recorded_run(ros_env, tmp_path_factory):
+    """
+    Record a run: a real-time diff_drive driven by cmd_vel through the bridge for 2 s.
+
+    The real recorder (on sim time) keeps the simulator's applied_commands and ground_truth.
+    """
+    directory = tmp_path_factory.mktemp('recorded')
+    bag = str(directory / 'run')
+    node = rclpy.create_node('replay_driver')
+    procs = []
+
+    def start(name, *ros_args, args=()):
+        procs.append(Process(name, list(ros_args), ros_env, str(directory),
+                             f'{name}_{len(procs)}', args))
+        return procs[-1]
+
+    try:
+        start('simulator', '-r', '__ns:=/rec', '--params-file', DIFF_DRIVE)
+        start('cmd_vel_bridge', '-r', '__ns:=/rec', '--params-file', DIFF_DRIVE,
+              '-p', 'rate:=100.0')
+        recorder = start('recorder', args=['-o', bag, '--use-sim-time', APPLIED, TRUTH])
+        cmd_vel = node.create_publisher(Twist, '/rec/cmd_vel', 10)
+        spin_until(node, lambda: cmd_vel.get_subscription_count() and all(
+            subscribed(node, t, 'recorder') for t in (APPLIED, TRUTH)), 20.0)
+        spin_for(node, 0.5)  # the simulator sees the recorder too
+        twist = Twist()
+        twist.linear.x, twist.angular.z = 0.3, 1.0  # [m/s], [rad/s]
+        end = time.monotonic() + 2.0
+        while time.monotonic() < end:
+            cmd_vel.publish(twist)
+            spin_for(node, 0.05)
+        cmd_vel.publish(Twist())
+        spin_for(node, 1.0)  # the bridge brakes to a stop, then the watchdog holds it
+        assert recorder.interrupt() == 0, recorder.output()
+    finally:
+        for proc in procs:
+            proc.stop()
+        node.destroy_node()
+    return bag
+
+
+def truth_values(msg) -> tuple[float, ...]:
+    """Pose and twist of a ground_truth message (rclpy or rosbags), as 13 doubles."""
+    p, q = msg.pose.pose.position, msg.pose.pose.orientation
+    v, w = msg.twist.twist.linear, msg.twist.twist.angular
+    return (p.x, p.y, p.z, q.x, q.y, q.z, q.w, v.x, v.y, v.z, w.x, w.y, w.z)
+
+
+def stamp_ns(msg) -> int:
+    return msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+
+
+def recorded(bag: str, topic: str) -> list:
+    """The messages of ``topic`` in ``bag``, decoded."""
+    return [msg for _, _, msg in bags.read_messages(bag, [topic])]
+
+
+def replay(launch, node, bag: str, ns: str) -> dict[int, tuple[float, ...]]:
+    """Replay the bag's applied_commands into a lockstep simulator in ``ns``; its truth."""
+    launch('simulator', '-r', f'__ns:=/{ns}', '--params-file', DIFF_DRIVE,
+           '-p', 'mode:=lockstep')
+    truth = Latest()
+    node.create_subscription(Odometry, f'/{ns}/ground_truth', truth, QoSProfile(depth=1000))
+    player = launch('player', '-r', f'__ns:=/{ns}', args=[bag, '--lockstep'])
+    assert wait_exit(node, player, 40.0) == 0
+    assert re.search(r'replayed \d+ commands of /rec/applied_commands from .* into '
+                     rf'/{ns} in lockstep: \d+ steps, sim time', player.output())
+    return {stamp_ns(m): truth_values(m) for m in truth.messages}
+
+
+def compare(recording: dict, replayed: dict) -> list[int]:
+    """Common stamps, checked to cover the replay; those whose pose or twist differ."""
+    common = sorted(set(recording) & set(replayed))
+    assert len(common) >= 0.8 * len([s for s in recording if s <= max(replayed)])
+    return [s for s in common if recording[s] != replayed[s]]
+
+
+def copy_without(bag: str, path, topic: str, index: int) -> None:
+    """Copy ``bag`` to ``path`` leaving out message ``index`` of ``topic``."""
+    copy = bags.BagWriter(path)
+    seen = 0
+    with Reader(bag) as reader:
+        for c in reader.connections:
+            copy.add_topic(c.topic, c.msgtype, c.ext.offered_qos_profiles)
+        for c, time_ns, data in reader.messages():
+            seen += c.topic == topic
+            if not (c.topic == topic and seen == index + 1):
+                copy.write(c.topic, time_ns, data)
+    copy.close()
+
+
+def test_lockstep_replay_reproduces_the_recorded_run_bit_for_bit(launch, test_node,
+                                                                 recorded_run):
+    commands = recorded(recorded_run, APPLIED)
+    recording = {stamp_ns(m): truth_values(m) for m in recorded(recorded_run, TRUTH)}
+    assert len(commands) > 100
+    first = min(s for s in recording if s >= stamp_ns(commands[0]))
+    assert recording[first][7:] == (0.0,) * 6  # at rest before the first recorded command
+    yaws = [2.0 * abs(v[5]) for v in recording.values()]
+    assert max(yaws) > 1.0  # it turned (sin(yaw / 2) > 0.5)
+    replayed = replay(launch, test_node, recorded_run, 'rep')
+    assert compare(recording, replayed) == []
+
+
+def test_a_replay_missing_one_command_departs_from_the_recording(launch, test_node,
+                                                                 recorded_run, tmp_path):
+    """The comparison can fail: drop one command of the drive and the trajectory changes."""
+    commands = recorded(recorded_run, APPLIED)
+    dropped = next(i for i in range(len(commands) // 3, len(commands))
+                   if list(commands[i].values) != list(commands[i - 1].values))
+    dropped_ns = stamp_ns(commands[dropped])
+    copy_without(recorded_run, tmp_path / 'dropped', APPLIED, dropped)
+    replayed = replay(launch, test_node, str(tmp_path / 'dropped'), 'drop')
+    recording = {stamp_ns(m): truth_values(m) for m in recorded(recorded_run, TRUTH)}
+    differing = compare(recording, replayed)
+    assert differing and min(differing) > dropped_ns
