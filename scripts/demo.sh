@@ -1,13 +1,18 @@
 #!/usr/bin/env bash
-# A first look: set up if needed, run the simulator and the cmd_vel bridge (diff_drive, real
-# time), record everything to a bag, drive a figure-eight through cmd_vel for about 16 s of sim
-# time, stop the recorder, plot the run and print where the bag and the figures are.
-# Usage: scripts/demo.sh [OUTPUT_DIR]   (default demo_output/<timestamp>; it must not hold a bag)
+# A first look: set up if needed, run the simulator and the cmd_vel bridge in real time (the
+# slipping diff drive of config/robots/diff_drive_slip.yaml, so that odometry drifts), record
+# everything to a bag, drive a figure-eight through cmd_vel for about 16 s of sim time, stop the
+# recorder, plot the run and print where the bag and the figures are. About half a minute.
+# Usage: scripts/demo.sh [robot.yaml] [OUTPUT_DIR]
+#   OUTPUT_DIR defaults to demo_output/<timestamp>; the bag goes to OUTPUT_DIR/bag (which must
+#   not exist), the figures to OUTPUT_DIR/figures, the nodes' logs to OUTPUT_DIR/logs.
 source "$(dirname "${BASH_SOURCE[0]}")/common.sh"
 mr_setup
+robot="$MR_ROOT/config/robots/diff_drive_slip.yaml"
+if [[ "${1:-}" == *.yaml ]]; then robot=$(realpath "$1"); shift; fi
+out=$(realpath -m "${1:-$MR_ROOT/demo_output/$(date +%Y%m%d-%H%M%S)}")
 cd "$MR_ROOT"
-out=$(realpath -m "${1:-demo_output/$(date +%Y%m%d-%H%M%S)}")
-robot="$MR_ROOT/config/robots/diff_drive.yaml"
+if [[ -e "$out/bag" ]]; then mr_log "$out/bag exists already: choose another OUTPUT_DIR"; exit 2; fi
 bin="$MR_ROOT/install/mr_dynamics/lib/mr_dynamics"
 mkdir -p "$out/logs"
 # Its own DDS domain, on this machine only: nothing else running here sees the demo, nor it them.
@@ -34,7 +39,7 @@ start() {  # start NAME ARGS...: run lib/mr_dynamics/NAME in the background, log
   started+=($!)
 }
 
-mr_log "ROS_DOMAIN_ID=$ROS_DOMAIN_ID (localhost only); logs in $out/logs"
+mr_log "robot $robot; ROS_DOMAIN_ID=$ROS_DOMAIN_ID (localhost only); logs in $out/logs"
 start simulator --ros-args --params-file "$robot"
 start cmd_vel_bridge --ros-args --params-file "$robot" -p publish_limited_velocity:=true
 start recorder -o "$out/bag" --use-sim-time -a
@@ -75,13 +80,15 @@ def sim_time():
 
 
 twist = Twist()
-started = sim_time()
-while sim_time() < started + 2.0 * LOOP:
+started = None  # sim time when the robot started moving: the circles are timed from there
+while started is None or sim_time() < started + 2.0 * LOOP:
     twist.linear.x = SPEED
-    twist.angular.z = TURN if sim_time() < started + LOOP else -TURN
+    twist.angular.z = TURN if started is None or sim_time() < started + LOOP else -TURN
     cmd_vel.publish(twist)  # about 20 Hz, like a teleop
     for _ in range(5):
         rclpy.spin_once(node, timeout_sec=0.01)
+    if started is None and odom[-1].twist.twist.linear.x > 0.01:
+        started = sim_time()
 stop = sim_time() + 1.0
 while sim_time() < stop:  # one second standing still, in the bag too
     cmd_vel.publish(Twist())

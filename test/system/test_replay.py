@@ -46,7 +46,7 @@ class Received:
 
 
 def write_plain_bag(path) -> str:
-    """A latched String at T0, a 100 Hz Header (frame_id = index) and a 10 Hz String."""
+    """Write a latched String at T0, a 100 Hz Header (frame_id = index) and a 10 Hz String."""
     writer = bags.BagWriter(path)
     writer.add_topic('/latched', 'std_msgs/msg/String', [bag_qos.to_bag(LATCHED)])
     writer.add_topic('/fast', 'std_msgs/msg/Header', [bag_qos.to_bag(QoSProfile(depth=10))])
@@ -176,7 +176,7 @@ def recorded_run(ros_env, tmp_path_factory):
 
 
 def truth_values(msg) -> tuple[float, ...]:
-    """Pose and twist of a ground_truth message (rclpy or rosbags), as 13 doubles."""
+    """Return the pose and twist of a ground_truth message (rclpy or rosbags): 13 doubles."""
     p, q = msg.pose.pose.position, msg.pose.pose.orientation
     v, w = msg.twist.twist.linear, msg.twist.twist.angular
     return (p.x, p.y, p.z, q.x, q.y, q.z, q.w, v.x, v.y, v.z, w.x, w.y, w.z)
@@ -187,7 +187,7 @@ def stamp_ns(msg) -> int:
 
 
 def recorded(bag: str, topic: str) -> list:
-    """The messages of ``topic`` in ``bag``, decoded."""
+    """Decode the messages of ``topic`` in ``bag``."""
     return [msg for _, _, msg in bags.read_messages(bag, [topic])]
 
 

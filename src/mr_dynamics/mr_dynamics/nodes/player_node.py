@@ -35,7 +35,6 @@ from rclpy.client import Client
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rclpy.serialization import deserialize_message
-from rclpy.utilities import remove_ros_args
 from rosbags.rosbag2 import Reader, ReaderError
 from rosgraph_msgs.msg import Clock
 
@@ -214,7 +213,7 @@ class PlayerNode(Node):
             self._lockstep = LockstepReplay(self, self._stop)
             target = self._replay
         else:
-            self._publishers = {
+            self._outputs = {
                 t.name: self.create_publisher(t.cls, options.remap.get(t.name, t.name), t.qos)
                 for t in bag.topics.values()}
             self._clock = self.create_publisher(Clock, '/clock', 10) if options.clock else None
@@ -285,7 +284,7 @@ class PlayerNode(Node):
                 tick_ns += period_ns
             if not self._sleep_until(wall(time_ns)):
                 return None
-            self._publishers[topic].publish(data)
+            self._outputs[topic].publish(data)
             count += 1
         return count
 
@@ -435,17 +434,37 @@ def parse_options(argv: list[str]) -> tuple[argparse.Namespace, Bag]:
         parser.error(str(err))
 
 
+def split_arguments(argv: list[str]) -> tuple[list[str], list[str]]:
+    """
+    Split ``argv`` into the player's own arguments and rclpy's (program name included).
+
+    rclpy's arguments are the ``--ros-args ... [--]`` sections. rcl's ``remove_ros_args`` is not
+    used: it takes ``--remap``'s ``FROM:=TO`` for deprecated ROS remapping rules.
+    """
+    own, ros = [], argv[:1]
+    inside = False
+    for arg in argv[1:]:
+        if arg == '--ros-args' or (inside and arg == '--'):
+            inside = arg == '--ros-args'
+            ros.append(arg)
+        elif inside:
+            ros.append(arg)
+        else:
+            own.append(arg)
+    return own, ros
+
+
 def main(args: list[str] | None = None) -> None:
     """Entry point: ``player BAG [options]`` plus ROS arguments; exit 1 if a replay failed."""
-    argv = list(sys.argv if args is None else args)
-    options, bag = parse_options(remove_ros_args(argv)[1:])
+    own, ros = split_arguments(list(sys.argv if args is None else args))
+    options, bag = parse_options(own)
     nodes: list[PlayerNode] = []
 
     def make_node(ros_args: list[str] | None) -> PlayerNode:
         nodes.append(PlayerNode(options, bag))
         return nodes[-1]
 
-    run(NAME, make_node, argv)
+    run(NAME, make_node, ros)
     if any(node.failed for node in nodes):
         sys.exit(1)
 
