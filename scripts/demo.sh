@@ -46,21 +46,26 @@ start recorder -o "$out/bag" --use-sim-time -a
 recorder=${started[-1]}
 
 mr_log "driving a figure-eight through cmd_vel (about 16 s)"
-python - <<'PY'
+# In the background, so that a signal reaches the traps at once (bash defers them otherwise).
+python - <<'PY' &
 """Drive a figure-eight: one circle to the left, one to the right, timed in sim time."""
 import math
+import signal
 import sys
 import time
 
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
 import rclpy
+from rclpy.signals import SignalHandlerOptions
 
 SPEED, TURN = 0.3, 0.8  # [m/s], [rad/s]: circles of radius 0.375 m
 LOOP = 2.0 * math.pi / TURN  # [s] of sim time per circle
 DISCOVERY_TIMEOUT = 30.0  # [s] of wall time
 
-rclpy.init()
+rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+for signum in (signal.SIGINT, signal.SIGTERM):  # stopped by the demo's trap: quietly
+    signal.signal(signum, lambda *_: sys.exit(130))
 node = rclpy.create_node('demo_figure_eight')
 cmd_vel = node.create_publisher(Twist, 'cmd_vel', 10)
 odom = []
@@ -98,6 +103,8 @@ print(f'[mr_dynamics] figure-eight done: odometry at x = {p.x:.2f} m, y = {p.y:.
       file=sys.stderr)
 rclpy.shutdown()
 PY
+started+=($!)
+wait "${started[-1]}"
 
 kill -INT "$recorder"
 wait "$recorder" || { mr_log "the recorder failed: see $out/logs/recorder.log"; exit 1; }

@@ -156,7 +156,8 @@ def test_split_by_duration_gives_files_that_open_alone(launch, test_node, tmp_pa
                                         '--use-sim-time', '/clock', '/odom'])
     wait_subscribed(recorder, ('/clock', '/odom'))
     spin_for(test_node, 2.0)
-    assert recorder.interrupt() == 0 and sim.alive()
+    recorder.proc.terminate()  # SIGTERM closes the bag as SIGINT does
+    assert recorder.proc.wait(15) == 0 and sim.alive()
     info = metadata(bag)
     files = info['relative_file_paths']
     assert len(files) >= 3 and [f['path'] for f in info['files']] == files

@@ -12,6 +12,7 @@ from geometry_msgs.msg import Twist
 from harness import Latest, Process, ROBOTS, spin_for, spin_until
 from mr_dynamics import bags
 from mr_dynamics.ros import bag_qos
+from mr_dynamics_msgs.msg import WheelCommand
 from nav_msgs.msg import Odometry
 import pytest
 import rclpy
@@ -29,6 +30,7 @@ SLOW_EVERY = 10  # the 10 Hz topic: one message per ten fast ones
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 APPLIED = '/rec/applied_commands'
 TRUTH = '/rec/ground_truth'
+DRIVE_COMMANDS = 200  # the recorded drive: 2 s of the bridge's commands at 100 Hz
 
 
 class Received:
@@ -68,48 +70,76 @@ def wait_exit(node, proc, timeout: float) -> int:
     return proc.proc.wait()
 
 
-def test_plays_with_the_recorded_qos_at_the_rate_and_on_a_clock(launch, test_node, tmp_path):
+def passes(items: list, key) -> list[list]:
+    """Split what a looping player sent into its runs through the bag (``key`` goes back)."""
+    split: list[list] = [[]]
+    for item in items:
+        if split[-1] and key(item) <= key(split[-1][-1]):
+            split.append([])
+        split[-1].append(item)
+    return split
+
+
+def whole_pass(node, received: Received, key) -> list:
+    """
+    Spin until a looping player has sent one pass whole; its ``(wall time, message)`` items.
+
+    Messages sent before discovery completes are lost, so the first pass may be partial: the
+    second is whole once a third has begun.
+    """
+    def second_of_three():
+        split = passes(received.items, lambda item: key(item[1]))
+        return len(split) >= 3 and split[1]
+    return spin_until(node, second_of_three, 30.0)
+
+
+def test_loops_with_the_recorded_qos_at_the_rate_and_on_a_clock(launch, test_node, tmp_path):
     bag = write_plain_bag(tmp_path / 'plain')
-    fast, clocks, slow, late = Received(), Received(), Latest(), Latest()
+    fast, clocks, slow, late = Received(), Received(), Received(), Latest()
     test_node.create_subscription(Header, '/fast', fast, QoSProfile(depth=FAST_COUNT))
     test_node.create_subscription(Clock, '/clock', clocks, QoSProfile(depth=FAST_COUNT))
     test_node.create_subscription(String, '/slow', slow, QoSProfile(depth=100))
-    player = launch('player', args=[bag, '--rate', '2', '--clock', '100', '--delay', '1'])
-    spin_until(test_node, lambda: len(fast.items) >= 50, 15.0)
+    player = launch('player', args=[bag, '--rate', '2', '--clock', '100', '--loop'])
+    fast_pass = whole_pass(test_node, fast, lambda m: int(m.frame_id))
     # Subscribed long after the latched message was sent: transient local delivers it.
     test_node.create_subscription(String, '/latched', late, LATCHED)
     spin_until(test_node, lambda: late.messages, 5.0)
-    assert wait_exit(test_node, player, 15.0) == 0
-    assert [m.data for m in late.messages] == ['the map']
-    assert [int(m.frame_id) for m in fast.messages] == list(range(FAST_COUNT))  # reliable
-    assert [m.data for m in slow.messages] == [str(i) for i in range(0, FAST_COUNT, SLOW_EVERY)]
+    assert {m.data for m in late.messages} == {'the map'}
+    assert [int(m.frame_id) for _, m in fast_pass] == list(range(FAST_COUNT))  # reliable
+    slow_pass = whole_pass(test_node, slow, lambda m: int(m.data))
+    assert [m.data for _, m in slow_pass] == [str(i) for i in range(0, FAST_COUNT, SLOW_EVERY)]
     # At rate 2 the 3.99 s of the bag take about 2 s (loose: a loaded 2-core machine).
-    span = fast.items[-1][0] - fast.items[0][0]
+    span = fast_pass[-1][0] - fast_pass[0][0]
     recorded_span = (FAST_COUNT - 1) * FAST_PERIOD / 1e9
     assert 0.8 * recorded_span / 2 < span < 1.25 * recorded_span / 2
     # /clock: the bag's timeline from its first message, a tick every 2/100 s of bag time,
-    # advancing twice as fast as the wall clock.
-    ticks = [m.clock.sec * 10**9 + m.clock.nanosec for m in clocks.messages]
+    # advancing twice as fast as the wall clock; back to the start on each loop.
+    clock_pass = whole_pass(test_node, clocks, lambda m: m.clock.sec * 10**9 + m.clock.nanosec)
+    ticks = [m.clock.sec * 10**9 + m.clock.nanosec for _, m in clock_pass]
     assert ticks[0] == T0 and ticks[-1] <= T0 + (FAST_COUNT - 1) * FAST_PERIOD
     assert {b - a for a, b in zip(ticks, ticks[1:])} == {20_000_000}
-    wall = clocks.items[-1][0] - clocks.items[0][0]
+    wall = clock_pass[-1][0] - clock_pass[0][0]
     assert 1.6 < (ticks[-1] - ticks[0]) / 1e9 / wall < 2.5
-    assert 'played 441 messages of 3 topic(s)' in player.output()
+    assert player.interrupt() == 0
 
 
 def test_start_offset_topics_and_remap_select_what_is_played(launch, test_node, tmp_path):
     bag = write_plain_bag(tmp_path / 'plain')
-    fast, renamed, slow, latched = Latest(), Latest(), Latest(), Latest()
+    fast, renamed, slow, latched = Received(), Received(), Latest(), Latest()
     test_node.create_subscription(Header, '/fast', fast, QoSProfile(depth=FAST_COUNT))
     test_node.create_subscription(String, '/renamed', renamed, QoSProfile(depth=100))
     test_node.create_subscription(String, '/slow', slow, QoSProfile(depth=100))
     test_node.create_subscription(String, '/latched', latched, LATCHED)
     player = launch('player', args=[bag, '--start-offset', '2.5', '--topics', '/fast', '/slow',
-                                    '--remap', '/slow:=/renamed', '--rate', '4', '--delay', '1'])
-    assert wait_exit(test_node, player, 15.0) == 0
-    assert [int(m.frame_id) for m in fast.messages] == list(range(250, FAST_COUNT))
-    assert [m.data for m in renamed.messages] == [str(i) for i in range(250, FAST_COUNT,
-                                                                        SLOW_EVERY)]
+                                    '--remap', '/slow:=/renamed', '--rate', '4', '--loop',
+                                    '--delay', '0.2'])
+    fast_pass = whole_pass(test_node, fast, lambda m: int(m.frame_id))
+    assert [int(m.frame_id) for _, m in fast_pass] == list(range(250, FAST_COUNT))
+    renamed_pass = whole_pass(test_node, renamed, lambda m: int(m.data))
+    assert [m.data for _, m in renamed_pass] == [str(i) for i in range(250, FAST_COUNT,
+                                                                       SLOW_EVERY)]
+    assert player.interrupt() == 0
+    spin_for(test_node, 0.3)
     assert not slow.messages and not latched.messages
 
 
@@ -159,12 +189,16 @@ def recorded_run(ros_env, tmp_path_factory):
         spin_until(node, lambda: cmd_vel.get_subscription_count() and all(
             subscribed(node, t, 'recorder') for t in (APPLIED, TRUTH)), 20.0)
         spin_for(node, 0.5)  # the simulator sees the recorder too
+        applied = Latest()
+        node.create_subscription(WheelCommand, APPLIED, applied, QoSProfile(depth=100))
         twist = Twist()
         twist.linear.x, twist.angular.z = 0.3, 1.0  # [m/s], [rad/s]
-        end = time.monotonic() + 2.0
-        while time.monotonic() < end:
+
+        def driven() -> bool:  # 2 s of commands at 100 Hz, however late the bridge starts
             cmd_vel.publish(twist)
             spin_for(node, 0.05)
+            return len(applied.messages) >= DRIVE_COMMANDS
+        spin_until(node, driven, 30.0)
         cmd_vel.publish(Twist())
         spin_for(node, 1.0)  # the bridge brakes to a stop, then the watchdog holds it
         assert recorder.interrupt() == 0, recorder.output()
@@ -183,6 +217,7 @@ def truth_values(msg) -> tuple[float, ...]:
 
 
 def stamp_ns(msg) -> int:
+    """Return the header stamp of ``msg`` [ns]."""
     return msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
 
 
@@ -196,7 +231,10 @@ def replay(launch, node, bag: str, ns: str) -> dict[int, tuple[float, ...]]:
     launch('simulator', '-r', f'__ns:=/{ns}', '--params-file', DIFF_DRIVE,
            '-p', 'mode:=lockstep')
     truth = Latest()
-    node.create_subscription(Odometry, f'/{ns}/ground_truth', truth, QoSProfile(depth=1000))
+    subscription = node.create_subscription(Odometry, f'/{ns}/ground_truth', truth,
+                                            QoSProfile(depth=1000))
+    spin_until(node, subscription.get_publisher_count, 15.0)
+    spin_for(node, 0.5)  # the simulator, too, has seen this subscription: it publishes to it
     player = launch('player', '-r', f'__ns:=/{ns}', args=[bag, '--lockstep'])
     assert wait_exit(node, player, 40.0) == 0
     assert re.search(r'replayed \d+ commands of /rec/applied_commands from .* into '
@@ -204,10 +242,17 @@ def replay(launch, node, bag: str, ns: str) -> dict[int, tuple[float, ...]]:
     return {stamp_ns(m): truth_values(m) for m in truth.messages}
 
 
-def compare(recording: dict, replayed: dict) -> list[int]:
-    """Common stamps, checked to cover the replay; those whose pose or twist differ."""
+def compare(recording: dict, replayed: dict, commands: list) -> list[int]:
+    """
+    Return the common stamps where pose or twist differ.
+
+    The common stamps must cover the time the commands span: between commands the replay
+    steps a few at a time, so the subscriber keeps up and misses few (none, mostly).
+    """
     common = sorted(set(recording) & set(replayed))
-    assert len(common) >= 0.8 * len([s for s in recording if s <= max(replayed)])
+    start, end = stamp_ns(commands[0]), stamp_ns(commands[-1])
+    driven = [s for s in recording if start <= s <= end]
+    assert len([s for s in common if start <= s <= end]) >= 0.9 * len(driven)
     return [s for s in common if recording[s] != replayed[s]]
 
 
@@ -229,13 +274,13 @@ def test_lockstep_replay_reproduces_the_recorded_run_bit_for_bit(launch, test_no
                                                                  recorded_run):
     commands = recorded(recorded_run, APPLIED)
     recording = {stamp_ns(m): truth_values(m) for m in recorded(recorded_run, TRUTH)}
-    assert len(commands) > 100
-    first = min(s for s in recording if s >= stamp_ns(commands[0]))
-    assert recording[first][7:] == (0.0,) * 6  # at rest before the first recorded command
+    assert len(commands) > DRIVE_COMMANDS
+    before = max(s for s in recording if s <= stamp_ns(commands[0]))
+    assert recording[before][7:] == (0.0,) * 6  # at rest until the first recorded command
     yaws = [2.0 * abs(v[5]) for v in recording.values()]
     assert max(yaws) > 1.0  # it turned (sin(yaw / 2) > 0.5)
     replayed = replay(launch, test_node, recorded_run, 'rep')
-    assert compare(recording, replayed) == []
+    assert compare(recording, replayed, commands) == []
 
 
 def test_a_replay_missing_one_command_departs_from_the_recording(launch, test_node,
@@ -248,5 +293,5 @@ def test_a_replay_missing_one_command_departs_from_the_recording(launch, test_no
     copy_without(recorded_run, tmp_path / 'dropped', APPLIED, dropped)
     replayed = replay(launch, test_node, str(tmp_path / 'dropped'), 'drop')
     recording = {stamp_ns(m): truth_values(m) for m in recorded(recorded_run, TRUTH)}
-    differing = compare(recording, replayed)
+    differing = compare(recording, replayed, commands)
     assert differing and min(differing) > dropped_ns

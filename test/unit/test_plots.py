@@ -218,12 +218,40 @@ def test_several_namespaces_need_a_choice(tmp_path):
         plots.load_run(tmp_path / 'bag', '/robot3')
 
 
-def test_a_bag_without_robot_topics_is_refused(tmp_path):
+def test_a_bag_without_robot_topics_or_messages_is_refused(tmp_path):
     writer = bags.BagWriter(tmp_path / 'bag')
     writer.add_topic('/odom', plots.ROBOT_STATE, [])  # the suffix alone does not make it one
     writer.close()
     with pytest.raises(plots.PlotError, match='no robot topics'):
         plots.load_run(tmp_path / 'bag')
+    writer = bags.BagWriter(tmp_path / 'empty')
+    writer.add_topic('/r/odom', plots.ODOMETRY, [])
+    writer.close()
+    with pytest.raises(plots.PlotError, match='the robot topics in /r hold no messages'):
+        plots.load_run(tmp_path / 'empty')
+
+
+def test_joint_states_alone_give_the_wheel_figure_and_say_what_else_is_missing(tmp_path):
+    writer = bags.BagWriter(tmp_path / 'bag')
+    writer.add_topic('/r/joint_states', plots.JOINT_STATE, [])
+    for k in range(50):
+        msg = _stamped(writer.store, plots.JOINT_STATE, k * 10_000_000)
+        msg.name, msg.velocity = list(JOINTS), np.array([np.sin(0.1 * k), np.cos(0.1 * k)])
+        data = writer.store.serialize_cdr(msg, plots.JOINT_STATE)
+        writer.write('/r/joint_states', k * 10_000_000, data)
+    writer.close()
+    written, skipped = plots.render(plots.load_run(tmp_path / 'bag'), tmp_path / 'figures')
+    assert [p.name for p in written] == ['wheels.png']
+    assert_picture(written[0])
+    assert skipped == [
+        'path.png skipped: no ground_truth or odom (nav_msgs/msg/Odometry) in /r',
+        'velocity.png skipped: no cmd_vel or cmd_vel_out in /r',
+        'motors.png skipped: no robot_state in /r',
+        'slip.png skipped: no robot_state in /r',
+        'energy.png skipped: no robot_state in /r']
+    wheels = plots.make_figure('wheels', plots.load_run(tmp_path / 'bag'))
+    assert len(wheels.axes) == 1  # no efforts recorded: speeds only
+    assert sorted(lines_by_label(wheels)) == sorted(JOINTS)
 
 
 def test_a_field_that_changes_length_is_named(tmp_path):

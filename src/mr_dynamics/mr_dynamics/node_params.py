@@ -145,6 +145,17 @@ class SimulatorParams(RobotNodeParams):
     twist_covariance_diagonal: tuple[float, ...] = numbers(
         (1e-3,) * 6, 'SI', 'Odometry twist covariance diagonal (x, y, z, rotX, rotY, rotZ)',
         ge=0.0)
+    encoder_resolution: int = integer(0, 'ticks per revolution', 'wheel encoder resolution: '
+                                      'joint_states positions and odometry read whole ticks, '
+                                      'velocities are derived from them; 0: exact', ge=0,
+                                      le=2**30)
+    joint_velocity_noise: float = param(0.0, 'rad/s', 'standard deviation of Gaussian noise on '
+                                        'the joint_states wheel velocities', ge=0.0)
+    odometry_twist_noise: tuple[float, ...] = numbers(
+        (0.0, 0.0), 'm/s, rad/s', 'standard deviations of Gaussian noise on the odom twist '
+        '(linear, angular)', ge=0.0)
+    sensor_seed: int = integer(0, '', 'seed of the sensor noise (the same seed, the same noise)',
+                               ge=0, le=2**31 - 1)
     joint_commands_topic: str = text('/robot_joint_commands', 'JointStateTopicSystem command '
                                      'topic (effort, or velocity, by joint name)')
     hardware_joint_states_topic: str = text('/robot_joint_states', 'JointStateTopicSystem '

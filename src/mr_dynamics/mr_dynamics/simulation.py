@@ -19,6 +19,7 @@ import numpy as np
 from . import integrators
 from .models.base import FloatArray, Model, wrap_angle, yaw_quaternion
 from .odometry import EncoderOdometry
+from .sensors import Sensors, SensorSpec
 from .wheel_servo import DEFAULT_TIME_CONSTANT, WheelServo
 
 
@@ -39,7 +40,9 @@ class Simulation:
     zero input. Velocity commands go through a PI :class:`WheelServo` whose gains follow from
     ``velocity_servo_time_constant`` (or a fixed ``velocity_servo_gain``; 0 refuses them).
     ``speed_limit`` bounds the body twist components [m/s, rad/s]: a state beyond it is a fault,
-    as a non-finite one is.
+    as a non-finite one is. ``sensors`` makes the encoder readings, the joint velocities and
+    the odometry twist realistic (:mod:`~mr_dynamics.sensors`); they are read at the odometry
+    rate into :attr:`joint_positions`, :attr:`joint_velocities` and :attr:`odometry_twist`.
     """
 
     def __init__(self, model: Model[Any], joint_names: Sequence[str], dt: float,
@@ -48,7 +51,7 @@ class Simulation:
                  velocity_servo_gain: float | None = None, odometry_every: int = 1,
                  timeout_behavior: str = 'brake',
                  velocity_servo_time_constant: float = DEFAULT_TIME_CONSTANT,
-                 speed_limit: float = math.inf) -> None:
+                 speed_limit: float = math.inf, sensors: SensorSpec = SensorSpec()) -> None:
         if not (dt > 0.0 and math.isfinite(dt)):
             raise ValueError(f'dt = {dt!r}: must be a finite number > 0 [s]')
         if timeout_behavior not in TIMEOUT_BEHAVIORS:
@@ -82,6 +85,9 @@ class Simulation:
         self.odometry_every = max(1, int(odometry_every))
         self.fault = ''
         self.start_ns = 0
+        joints = len(model.wheel_positions(self.initial_state))
+        self.sensors = Sensors(sensors, [i not in model.steering_joints for i in range(joints)],
+                               lateral=model.twist_indices[1] is not None)
         self.odometry = EncoderOdometry(model, model.wheel_positions(self.initial_state),
                                         initial_pose)
         self.reset(reset_time=True)
@@ -123,13 +129,27 @@ class Simulation:
         self.velocity_target: FloatArray | None = None
         self.servo.reset()
         self.fault = ''
-        self.odometry.reset(self.model.wheel_positions(self.x), self.model.pose(self.x))
+        self._restart_odometry(self.model.pose(self.x))
 
     def teleport(self, px: float, py: float, yaw: float, zero_velocity: bool) -> None:
         """Set the true planar pose (and odometry to it), optionally stopping the robot."""
         x = self.model.with_pose(self.x, px, py, yaw)
         self.x = self.model.zero_velocity(x) if zero_velocity else x
-        self.odometry.reset(self.model.wheel_positions(self.x), (px, py, yaw))
+        self._restart_odometry((px, py, yaw))
+
+    def _restart_odometry(self, pose: tuple[float, float, float]) -> None:
+        """Odometry from ``pose`` with the current readings as reference; sensors restarted."""
+        self.sensors.reset()
+        angles = self.sensors.encoder(self.model.wheel_positions(self.x))
+        self.odometry.reset(angles, pose)
+        self._read_sensors(angles)
+
+    def _read_sensors(self, angles: FloatArray) -> None:
+        """Take the joint readings and the odometry twist (after an odometry update)."""
+        speeds = self.model.wheel_speeds(self.x, self.applied_input())
+        self.joint_positions = angles
+        self.joint_velocities = self.sensors.joint_velocities(self.time_ns, angles, speeds)
+        self.odometry_twist = self.sensors.odometry_twist(self.odometry.twist)
 
     def odometry_pose3d(self) -> tuple[tuple[float, float, float],
                                        tuple[float, float, float, float]]:
@@ -198,8 +218,9 @@ class Simulation:
         self.step_count += 1
         if self.step_count % self.odometry_every == 0:
             gyro = self.model.pose(self.x)[2] if self.model.odometry_yaw_from_gyro else None
-            self.odometry.update(self.model.wheel_positions(self.x),
-                                 self.odometry_every * self.dt, gyro)
+            angles = self.sensors.encoder(self.model.wheel_positions(self.x))
+            self.odometry.update(angles, self.odometry_every * self.dt, gyro)
+            self._read_sensors(angles)
             self._check_speed()
             self.fault = self.fault or self.model.fault(self.x)
         return not self.fault

@@ -73,6 +73,9 @@ class Model(Generic[P]):
     kinematic: ClassVar[bool] = False
     #: Index of the steering command among the inputs (None: no steering).
     steering_input: ClassVar[int | None] = None
+    #: Indices among ``wheel_joint_names`` of steering joints (angle limited, read by an
+    #: absolute sensor); the others spin continuously and are read by incremental encoders.
+    steering_joints: ClassVar[tuple[int, ...]] = ()
     #: One input per wheel joint, each driving that wheel through the actuator.
     inputs_drive_wheels: ClassVar[bool] = False
     #: The robot stays on the ground plane (z = 0, no roll or pitch); kinds that lean do not.

@@ -95,6 +95,7 @@ class CarLike(WheeledModel[CarLikeParams]):
                         'rear_wheel_angle')
     wheel_labels = ('rear',)
     wheel_joint_names = ('rear_wheel_joint', 'front_steering_joint')
+    steering_joints = (1,)
     wheel_angle_indices = (7, 6)
     mech_velocity_indices = (3, 4, 5)
     twist_indices = (3, 4, 5)

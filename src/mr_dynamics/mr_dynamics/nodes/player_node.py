@@ -216,7 +216,7 @@ class PlayerNode(Node):
             self._outputs = {
                 t.name: self.create_publisher(t.cls, options.remap.get(t.name, t.name), t.qos)
                 for t in bag.topics.values()}
-            self._clock = self.create_publisher(Clock, '/clock', 10) if options.clock else None
+            self._clock_out = self.create_publisher(Clock, '/clock', 10) if options.clock else None
             target = self._play
         self._thread = threading.Thread(target=self._finishing(target), name='play',
                                         daemon=True)
@@ -274,13 +274,13 @@ class PlayerNode(Node):
             return wall0 + (time_ns - begin_ns) / 1e9 / rate
 
         tick_ns = begin_ns
-        period_ns = int(round(rate * 1e9 / self.options.clock)) if self._clock else 0
+        period_ns = int(round(rate * 1e9 / self.options.clock)) if self._clock_out else 0
         count = 0
         for topic, time_ns, data in self.bag.messages(begin_ns):
-            while self._clock is not None and tick_ns <= time_ns:
+            while self._clock_out is not None and tick_ns <= time_ns:
                 if not self._sleep_until(wall(tick_ns)):
                     return None
-                self._clock.publish(Clock(clock=conv.stamp(tick_ns)))
+                self._clock_out.publish(Clock(clock=conv.stamp(tick_ns)))
                 tick_ns += period_ns
             if not self._sleep_until(wall(time_ns)):
                 return None
@@ -291,7 +291,7 @@ class PlayerNode(Node):
     # --- lockstep -------------------------------------------------------------------------------
     def _replay(self) -> None:
         topic, = self.bag.topics
-        replay = self._lockstep
+        replay, started = self._lockstep, time.monotonic()
         dt_ns = replay.simulator_dt_ns()
         sim_ns = replay.step(0)
         steps = count = 0
@@ -311,7 +311,7 @@ class PlayerNode(Node):
         steps += taken
         print(f'[{NAME}] replayed {count} commands of {topic} from {self.bag.path} into '
               f'{self.get_namespace()} in lockstep: {steps} steps, sim time '
-              f'{sim_ns / 1e9:.3f} s', flush=True)
+              f'{sim_ns / 1e9:.3f} s, in {time.monotonic() - started:.2f} s', flush=True)
 
 
 class LockstepReplay:
@@ -333,6 +333,9 @@ class LockstepReplay:
             self._echoes.append(conv.time_to_ns(msg.header.stamp))
             self._echoed.notify_all()
 
+    def _name(self, client: Client) -> str:
+        return self.node.resolve_service_name(client.srv_name)
+
     def _call(self, client: Client, request: Any, idempotent: bool) -> Any:
         """
         Call a service of the simulator and wait for the reply.
@@ -342,7 +345,7 @@ class LockstepReplay:
         """
         if id(client) not in self._warm:
             if not client.wait_for_service(timeout_sec=SERVICE_TIMEOUT):
-                raise ReplayError(f'{client.srv_name}: no such service after '
+                raise ReplayError(f'{self._name(client)}: no such service after '
                                   f'{SERVICE_TIMEOUT:g} s; start a simulator with '
                                   f'-p mode:=lockstep in {self.node.get_namespace()}')
             self._stop.wait(WARM_UP)
@@ -357,21 +360,21 @@ class LockstepReplay:
             client.remove_pending_request(future)
             if not idempotent or time.monotonic() > deadline:
                 break
-        raise ReplayError(f'{client.srv_name}: no reply')
+        raise ReplayError(f'{self._name(client)}: no reply')
 
     def simulator_dt_ns(self) -> int:
         """Read the simulator's step [ns] from its ``dt`` parameter."""
         response = self._call(self._param_client, GetParameters.Request(names=['dt']), True)
         value = response.values[0] if response.values else None
         if value is None or value.type != ParameterType.PARAMETER_DOUBLE:
-            raise ReplayError(f'{self._param_client.srv_name}: no double parameter dt')
+            raise ReplayError(f'{self._name(self._param_client)}: no double parameter dt')
         return int(round(value.double_value * 1e9))
 
     def step(self, steps: int) -> int:
         """Advance the simulator by ``steps``; its sim time after them [ns]."""
         response = self._call(self._step_client, Step.Request(steps=steps), steps == 0)
         if not response.success:
-            raise ReplayError(response.message)
+            raise ReplayError(f'{response.message} ({self._name(self._step_client)})')
         return conv.time_to_ns(response.sim_time)
 
     def advance_to(self, target_ns: int, sim_ns: int, dt_ns: int) -> tuple[int, int]:

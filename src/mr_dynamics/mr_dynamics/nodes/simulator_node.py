@@ -32,6 +32,7 @@ from ..node_params import SimulatorParams
 from ..ros import conversions as conv
 from ..ros.params import model_from_node, node_parameters
 from ..ros.runner import run
+from ..sensors import SensorSpec
 from ..simulation import CommandError, Simulation
 from ..throttle import Throttle
 
@@ -75,7 +76,9 @@ class SimulatorNode(Node):
                               odometry_every=self.publish_every,
                               timeout_behavior=p.timeout_behavior,
                               velocity_servo_time_constant=p.velocity_servo_time_constant,
-                              speed_limit=stability.speed_bound(model))
+                              speed_limit=stability.speed_bound(model),
+                              sensors=SensorSpec(p.encoder_resolution, p.joint_velocity_noise,
+                                                 tuple(p.odometry_twist_noise), p.sensor_seed))
         self.mode, self.rtf = p.mode, p.real_time_factor
         self.paused = self.mode == 'lockstep'
         self.clock_every = max(1, int(round(1.0 / (p.clock_publish_rate * p.dt))))
@@ -444,7 +447,7 @@ class SimulatorNode(Node):
         model = sim.model
         u = sim.applied_input()
         if self._listened(self._pub_odom) or self.publish_tf:
-            vx, vy, wz = sim.odometry.twist
+            vx, vy, wz = sim.odometry_twist
             odom = conv.fill_odometry(self._odom_msg, stamp, *sim.odometry_pose3d(),
                                       (vx, vy, 0.0), (0.0, 0.0, wz))
             self._pub_odom.publish(odom)
@@ -453,9 +456,8 @@ class SimulatorNode(Node):
                 self._pub_tf.publish(self._tf_msg)
         hardware = self._pub_hw is not None and self._listened(self._pub_hw)
         if hardware or self._listened(self._pub_joints):
-            joints = conv.joint_state(stamp, sim.joint_names, model.wheel_positions(sim.x),
-                                      model.wheel_speeds(sim.x, u),
-                                      snapshot.wheel_efforts(sim, u))
+            joints = conv.joint_state(stamp, sim.joint_names, sim.joint_positions,
+                                      sim.joint_velocities, snapshot.wheel_efforts(sim, u))
             self._pub_joints.publish(joints)
             if hardware:
                 self._pub_hw.publish(joints)
