@@ -15,7 +15,8 @@ from diagnostic_msgs.msg import DiagnosticArray
 from harness import Latest, ROBOTS, spin_for, spin_until
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
-from mr_dynamics import bags
+import matplotlib.image
+from mr_dynamics import bags, plots
 from nav_msgs.msg import Odometry
 import pytest
 from rclpy.qos import DurabilityPolicy, QoSProfile
@@ -106,6 +107,13 @@ def test_simulator_bag_opens_with_two_readers_and_matches_its_metadata(launch, t
     lags = [t - (m.clock.sec * 10**9 + m.clock.nanosec)
             for _, t, m in bags.read_messages(bag, ['/clock'])]
     assert 0 <= statistics.median(lags) < 5e6 and max(map(abs, lags)) < 0.5e9
+    # The plots of this bag: every figure the run has data for, each a full-size image.
+    written, skipped = plots.render(plots.load_run(bag), tmp_path / 'figures')
+    assert sorted(p.name for p in written) == ['energy.png', 'path.png', 'wheels.png']
+    assert len(skipped) == 3  # no cmd_vel, no motors, no slip
+    for png in written:
+        image = matplotlib.image.imread(png)
+        assert image.shape[:2] == (500, 800) and image[..., :3].std() > 0.05
 
 
 def test_sigint_mid_stream_loses_nothing_received(launch, test_node, tmp_path):

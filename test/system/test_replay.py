@@ -4,6 +4,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
 import os
 import re
 import time
@@ -30,7 +32,7 @@ SLOW_EVERY = 10  # the 10 Hz topic: one message per ten fast ones
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 APPLIED = '/rec/applied_commands'
 TRUTH = '/rec/ground_truth'
-DRIVE_COMMANDS = 200  # the recorded drive: 2 s of the bridge's commands at 100 Hz
+DRIVE_COMMANDS = 150  # the recorded drive: 1.5 s of the bridge's commands at 100 Hz
 
 
 class Received:
@@ -61,13 +63,6 @@ def write_plain_bag(path) -> str:
             writer.write('/slow', time_ns, serialize_message(String(data=str(i))))
     writer.close()
     return str(path)
-
-
-def wait_exit(node, proc, timeout: float) -> int:
-    """Spin ``node`` until ``proc`` exits; its exit code."""
-    spin_until(node, lambda: not proc.alive(), timeout)
-    spin_for(node, 0.3)  # the last messages in flight
-    return proc.proc.wait()
 
 
 def passes(items: list, key) -> list[list]:
@@ -158,6 +153,25 @@ def test_bad_arguments_give_one_line_and_exit_code_2(launch, tmp_path):
 
 
 # --- lockstep replay -----------------------------------------------------------------------
+@contextlib.contextmanager
+def processes(env, directory):
+    """Yield ``start(name, *ros_args, args=())`` for node processes, all stopped at the end."""
+    started = []
+
+    def start(name, *ros_args, args=()):
+        started.append(Process(name, list(ros_args), env, str(directory),
+                               f'{name}_{len(started)}', args))
+        return started[-1]
+
+    node = rclpy.create_node(f'replay_test_{os.path.basename(directory)}')
+    try:
+        yield node, start
+    finally:
+        for proc in started:
+            proc.stop()
+        node.destroy_node()
+
+
 def subscribed(node, topic: str, name: str) -> bool:
     """Whether a node called ``name`` subscribes to ``topic``."""
     return any(info.node_name == name for info in node.get_subscriptions_info_by_topic(topic))
@@ -166,21 +180,13 @@ def subscribed(node, topic: str, name: str) -> bool:
 @pytest.fixture(scope='module')
 def recorded_run(ros_env, tmp_path_factory):
     """
-    Record a run: a real-time diff_drive driven by cmd_vel through the bridge for 2 s.
+    Record a run: a real-time diff_drive driven by cmd_vel through the bridge (100 Hz).
 
     The real recorder (on sim time) keeps the simulator's applied_commands and ground_truth.
     """
     directory = tmp_path_factory.mktemp('recorded')
     bag = str(directory / 'run')
-    node = rclpy.create_node('replay_driver')
-    procs = []
-
-    def start(name, *ros_args, args=()):
-        procs.append(Process(name, list(ros_args), ros_env, str(directory),
-                             f'{name}_{len(procs)}', args))
-        return procs[-1]
-
-    try:
+    with processes(ros_env, directory) as (node, start):
         start('simulator', '-r', '__ns:=/rec', '--params-file', DIFF_DRIVE)
         start('cmd_vel_bridge', '-r', '__ns:=/rec', '--params-file', DIFF_DRIVE,
               '-p', 'rate:=100.0')
@@ -192,20 +198,16 @@ def recorded_run(ros_env, tmp_path_factory):
         applied = Latest()
         node.create_subscription(WheelCommand, APPLIED, applied, QoSProfile(depth=100))
         twist = Twist()
-        twist.linear.x, twist.angular.z = 0.3, 1.0  # [m/s], [rad/s]
+        twist.linear.x, twist.angular.z = 0.3, 1.2  # [m/s], [rad/s]
 
-        def driven() -> bool:  # 2 s of commands at 100 Hz, however late the bridge starts
+        def driven() -> bool:  # counted in commands, however late the bridge starts
             cmd_vel.publish(twist)
             spin_for(node, 0.05)
             return len(applied.messages) >= DRIVE_COMMANDS
         spin_until(node, driven, 30.0)
         cmd_vel.publish(Twist())
-        spin_for(node, 1.0)  # the bridge brakes to a stop, then the watchdog holds it
+        spin_for(node, 0.8)  # the bridge brakes to a stop, then the watchdog holds it
         assert recorder.interrupt() == 0, recorder.output()
-    finally:
-        for proc in procs:
-            proc.stop()
-        node.destroy_node()
     return bag
 
 
@@ -226,36 +228,6 @@ def recorded(bag: str, topic: str) -> list:
     return [msg for _, _, msg in bags.read_messages(bag, [topic])]
 
 
-def replay(launch, node, bag: str, ns: str) -> dict[int, tuple[float, ...]]:
-    """Replay the bag's applied_commands into a lockstep simulator in ``ns``; its truth."""
-    launch('simulator', '-r', f'__ns:=/{ns}', '--params-file', DIFF_DRIVE,
-           '-p', 'mode:=lockstep')
-    truth = Latest()
-    subscription = node.create_subscription(Odometry, f'/{ns}/ground_truth', truth,
-                                            QoSProfile(depth=1000))
-    spin_until(node, subscription.get_publisher_count, 15.0)
-    spin_for(node, 0.5)  # the simulator, too, has seen this subscription: it publishes to it
-    player = launch('player', '-r', f'__ns:=/{ns}', args=[bag, '--lockstep'])
-    assert wait_exit(node, player, 40.0) == 0
-    assert re.search(r'replayed \d+ commands of /rec/applied_commands from .* into '
-                     rf'/{ns} in lockstep: \d+ steps, sim time', player.output())
-    return {stamp_ns(m): truth_values(m) for m in truth.messages}
-
-
-def compare(recording: dict, replayed: dict, commands: list) -> list[int]:
-    """
-    Return the common stamps where pose or twist differ.
-
-    The common stamps must cover the time the commands span: between commands the replay
-    steps a few at a time, so the subscriber keeps up and misses few (none, mostly).
-    """
-    common = sorted(set(recording) & set(replayed))
-    start, end = stamp_ns(commands[0]), stamp_ns(commands[-1])
-    driven = [s for s in recording if start <= s <= end]
-    assert len([s for s in common if start <= s <= end]) >= 0.9 * len(driven)
-    return [s for s in common if recording[s] != replayed[s]]
-
-
 def copy_without(bag: str, path, topic: str, index: int) -> None:
     """Copy ``bag`` to ``path`` leaving out message ``index`` of ``topic``."""
     copy = bags.BagWriter(path)
@@ -270,28 +242,78 @@ def copy_without(bag: str, path, topic: str, index: int) -> None:
     copy.close()
 
 
-def test_lockstep_replay_reproduces_the_recorded_run_bit_for_bit(launch, test_node,
-                                                                 recorded_run):
-    commands = recorded(recorded_run, APPLIED)
-    recording = {stamp_ns(m): truth_values(m) for m in recorded(recorded_run, TRUTH)}
-    assert len(commands) > DRIVE_COMMANDS
-    before = max(s for s in recording if s <= stamp_ns(commands[0]))
-    assert recording[before][7:] == (0.0,) * 6  # at rest until the first recorded command
-    yaws = [2.0 * abs(v[5]) for v in recording.values()]
-    assert max(yaws) > 1.0  # it turned (sin(yaw / 2) > 0.5)
-    replayed = replay(launch, test_node, recorded_run, 'rep')
-    assert compare(recording, replayed, commands) == []
+@dataclasses.dataclass
+class Replays:
+    """Ground truth [stamp ns -> 13 doubles] recorded, and replayed from the bag and a copy."""
+
+    commands: list  # the recorded applied_commands
+    recording: dict
+    replayed: dict
+    dropped_ns: int  # stamp of the command the copy leaves out
+    replayed_without: dict
 
 
-def test_a_replay_missing_one_command_departs_from_the_recording(launch, test_node,
-                                                                 recorded_run, tmp_path):
-    """The comparison can fail: drop one command of the drive and the trajectory changes."""
+@pytest.fixture(scope='module')
+def replays(recorded_run, ros_env, tmp_path_factory):
+    """
+    Replay the recorded run, and a copy missing one command of the drive, in lockstep.
+
+    Two lockstep simulators, a player each, at once; the test subscribes to their truth.
+    """
+    directory = tmp_path_factory.mktemp('replays')
     commands = recorded(recorded_run, APPLIED)
     dropped = next(i for i in range(len(commands) // 3, len(commands))
                    if list(commands[i].values) != list(commands[i - 1].values))
-    dropped_ns = stamp_ns(commands[dropped])
-    copy_without(recorded_run, tmp_path / 'dropped', APPLIED, dropped)
-    replayed = replay(launch, test_node, str(tmp_path / 'dropped'), 'drop')
-    recording = {stamp_ns(m): truth_values(m) for m in recorded(recorded_run, TRUTH)}
-    differing = compare(recording, replayed, commands)
-    assert differing and min(differing) > dropped_ns
+    copy_without(recorded_run, directory / 'dropped', APPLIED, dropped)
+    runs = {'rep': recorded_run, 'drop': str(directory / 'dropped')}
+    truths = {ns: Latest() for ns in runs}
+    with processes(ros_env, directory) as (node, start):
+        for ns in runs:
+            start('simulator', '-r', f'__ns:=/{ns}', '--params-file', DIFF_DRIVE,
+                  '-p', 'mode:=lockstep')
+        subscriptions = [node.create_subscription(Odometry, f'/{ns}/ground_truth', truths[ns],
+                                                  QoSProfile(depth=1000)) for ns in runs]
+        spin_until(node, lambda: all(s.get_publisher_count() for s in subscriptions), 15.0)
+        spin_for(node, 0.5)  # the simulators, too, have seen the subscriptions
+        players = {ns: start('player', '-r', f'__ns:=/{ns}', args=[bag, '--lockstep'])
+                   for ns, bag in runs.items()}
+        spin_until(node, lambda: not any(p.alive() for p in players.values()), 60.0)
+        spin_for(node, 0.3)  # the last messages in flight
+        for ns, player in players.items():
+            assert player.proc.wait() == 0, player.output()
+            assert re.search(rf'replayed {len(commands) - (ns == "drop")} commands of {APPLIED} '
+                             rf'from .* into /{ns} in lockstep: \d+ steps, sim time',
+                             player.output()), player.output()
+
+    def truth(messages):
+        return {stamp_ns(m): truth_values(m) for m in messages}
+    return Replays(commands, truth(recorded(recorded_run, TRUTH)), truth(truths['rep'].messages),
+                   stamp_ns(commands[dropped]), truth(truths['drop'].messages))
+
+
+def differences(run: Replays, replayed: dict) -> list[int]:
+    """
+    Return the stamps where pose or twist differ from the recording.
+
+    The common stamps must cover the time the commands span: between commands the replay
+    steps a few at a time, so the subscriber keeps up and misses few (none, mostly).
+    """
+    common = sorted(set(run.recording) & set(replayed))
+    start, end = stamp_ns(run.commands[0]), stamp_ns(run.commands[-1])
+    driven = [s for s in run.recording if start <= s <= end]
+    assert len([s for s in common if start <= s <= end]) >= 0.9 * len(driven)
+    return [s for s in common if run.recording[s] != replayed[s]]
+
+
+def test_lockstep_replay_reproduces_the_recorded_run_bit_for_bit(replays):
+    assert len(replays.commands) > DRIVE_COMMANDS
+    before = max(s for s in replays.recording if s <= stamp_ns(replays.commands[0]))
+    assert replays.recording[before][7:] == (0.0,) * 6  # at rest until the first command
+    assert max(2.0 * abs(v[5]) for v in replays.recording.values()) > 1.0  # turned > 60°
+    assert differences(replays, replays.replayed) == []  # every double equal
+
+
+def test_a_replay_missing_one_command_departs_from_the_recording(replays):
+    """The comparison can fail: without one command of the drive the trajectory changes."""
+    differing = differences(replays, replays.replayed_without)
+    assert differing and min(differing) > replays.dropped_ns
