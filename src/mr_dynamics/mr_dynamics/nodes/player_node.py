@@ -179,10 +179,11 @@ def open_bag(options: argparse.Namespace) -> Bag:
         raise ValueError(f'{path}: cannot read the bag: {err}') from None
     if not count:
         raise ValueError(f'{path}: holds no messages')
-    unknown = [t for t in options.topics or () if t not in connections]
-    if unknown:
-        raise ValueError(f'--topics {" ".join(unknown)}: not in {path} (its topics: '
-                         f'{", ".join(sorted(connections))})')
+    for option, given in (('--topics', options.topics or ()), ('--remap', options.remap)):
+        unknown = [t for t in given if t not in connections]
+        if unknown:
+            raise ValueError(f'{option} {" ".join(unknown)}: not in {path} (its topics: '
+                             f'{", ".join(sorted(connections))})')
     names = ([_lockstep_topic(connections, options.topics, path)] if options.lockstep
              else options.topics or sorted(connections))
     topics = {}
