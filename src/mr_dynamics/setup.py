@@ -29,6 +29,8 @@ setup(
             'recorder = mr_dynamics.nodes.recorder_node:main',
             'player = mr_dynamics.nodes.player_node:main',
             'plot = mr_dynamics.tools.plot:main',
+            'sysid_run = mr_dynamics.nodes.sysid_run_node:main',
+            'identify = mr_dynamics.tools.identify:main',
         ],
     },
 )

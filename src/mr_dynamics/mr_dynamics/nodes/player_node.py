@@ -53,7 +53,7 @@ HANDSHAKE_TIMEOUT = 10.0  # [s] wall time for the simulator to echo a command
 FIRST_RETRY = 0.5  # [s] between sends of the first command, while discovery completes
 SERVICE_TIMEOUT = 10.0  # [s] for the simulator's services to appear and answer
 WARM_UP = 0.5  # [s] after a service appears: a request sent earlier may be answered to nobody
-ECHO_QOS = QoSProfile(depth=100)  # as the simulator's applied_commands publisher
+HANDSHAKE_QOS = QoSProfile(depth=100)  # commands out, echoes in: reliable, as applied_commands
 
 
 class ReplayError(RuntimeError):
@@ -229,11 +229,11 @@ class PlayerNode(Node):
     def stop(self) -> None:
         """Stop playing (SIGINT, SIGTERM, or done) and join the thread."""
         self._stop.set()
-        if self._thread.is_alive() and self._thread is not threading.current_thread():
+        if self._thread.is_alive():
             self._thread.join(timeout=2.0)
 
     def _finishing(self, target: Any) -> Any:
-        """``target``, then end the process through the runner's own signal path."""
+        """Wrap ``target``: run it, then end the process through the runner's signal path."""
         def body() -> None:
             completed = False
             try:
@@ -321,10 +321,10 @@ class LockstepReplay:
     def __init__(self, node: Node, stop: threading.Event) -> None:
         """Create the command publisher, the echo subscription and the service clients."""
         self.node, self._stop = node, stop
-        self.commands = node.create_publisher(WheelCommand, 'wheel_commands', ECHO_QOS)
+        self.commands = node.create_publisher(WheelCommand, 'wheel_commands', HANDSHAKE_QOS)
         self._echoes: list[int] = []  # stamps [ns] of the echoes since the last send
         self._echoed = threading.Condition()
-        node.create_subscription(WheelCommand, APPLIED, self._on_echo, ECHO_QOS)
+        node.create_subscription(WheelCommand, APPLIED, self._on_echo, HANDSHAKE_QOS)
         self._step_client = node.create_client(Step, 'step')
         self._param_client = node.create_client(GetParameters, f'{SIMULATOR}/get_parameters')
         self._warm: set[int] = set()

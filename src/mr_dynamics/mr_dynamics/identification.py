@@ -1,0 +1,904 @@
+# Copyright 2026 mr_dynamics developers
+# SPDX-License-Identifier: Apache-2.0
+"""
+Parameter identification from recorded tests (reference §7.2, §8.2, §8.6), without ROS.
+
+A :class:`Record` is one test: the wheel inputs as held from each sample time to the next and
+the measured wheel speeds. :func:`fit` identifies a ``diff_drive`` (torque or DC-motor
+actuator) in the integral form of §7.2 extended with Coulomb friction; with I_0 the wheel
+inertia including the drivetrain's, τ_f,i = β ω_i + τ_b sgn_ε(ω_i) (τ_b = τ_c + r C_rr m g / 2,
+sgn_ε the model's tanh smoothing) and each window [t_k, t_k + T] of a record::
+
+    m_v Δv - m b ∫ω² + (1/r) Σ_i ∫τ_f,i          = (1/r) ∫(τ_l + τ_r)
+    I_ω Δω + m b ∫v ω + (a/r) ∫(τ_f,r - τ_f,l)   = (a/r) ∫(τ_r - τ_l)
+    m_v = m + 2 I_0/r²,   I_ω = I_G + m b² + 2 a² I_0/r²
+
+so nothing is differentiated. With the geometry, wheel inertia and cog_offset b taken from the
+base model the equations are affine in m, I_G, β and τ_c: the regression solves for them
+directly, which is the joint (constrained) least-squares solution of the coefficients
+[m_v, m b, β_v, I_ω, β_ω] of §7.2. For DC motors the wheel torque (§8.2, quasi-static current)
+is τ_i = k_i N (K_t/R_a) V_i - k_i N² (K_t K_e/R_a) ω_i - N² b_m ω_i, k_i = η while the motor
+drives the wheel and 1/η while the wheel back-drives it: linear in K/R and K²/R (K = K_t = K_e
+is fitted, the gear, efficiency, rotor damping and mechanical parameters are given). The
+gear factor depends on the sign of the current, so the linear solve is repeated with each new
+K, then refined by ``scipy.optimize.least_squares`` on the simulated wheel-speed error. With
+η = 1, or without back-driven samples (coast-downs), K²/R cannot be told from β.
+
+:func:`fit_first_order` fits the ``first_order`` model per axis from step responses (§8.6):
+τ Δy + ∫y = K ∫u, refined on the simulated wheel speeds.
+
+Identifiability is judged on the regressor built from the motion the trial model simulates on
+the recorded inputs (noise-free, so a column made of measurement noise shows as such): a
+parameter whose term is absent or collinear with others, or whose estimate the data leave
+undetermined, is reported with ``value=None`` and the reason, never as a number, and the rest
+are refitted without it (at the base model's value).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+import numpy.typing as npt
+from scipy import optimize, stats
+
+from . import integrators
+from .friction import GRAVITY
+from .models.base import FloatArray, Model
+from .models.diff_drive import DiffDrive
+from .models.first_order import FirstOrder
+from .params import ParamsBase
+
+IntArray = npt.NDArray[np.int64]
+
+#: Parameters :func:`fit` can identify, per actuator of the ``diff_drive``.
+DIFF_DRIVE_PARAMETERS = {
+    'torque': ('mass', 'inertia', 'viscous_friction', 'coulomb_friction'),
+    'dc_motor': ('mass', 'inertia', 'viscous_friction', 'coulomb_friction',
+                 'motor.torque_constant', 'motor.armature_resistance'),
+}
+#: Parameters of the ``first_order`` model :func:`fit_first_order` identifies.
+FIRST_ORDER_PARAMETERS = ('linear_time_constant', 'linear_gain', 'angular_time_constant',
+                          'angular_gain')
+MOTOR_PAIR = ('motor.torque_constant', 'motor.armature_resistance')
+MEASUREMENTS = ('wheel_speeds', 'twist')
+FIRST_ORDER_INPUTS = ('commands', 'wheels')
+
+#: A term smaller than this fraction of the largest (inputs included) is not excited.
+EXCITATION_FLOOR = 1e-3
+#: A term whose simulated size is below this fraction of its measured size is mostly noise.
+SIGNAL_FRACTION_FLOOR = 0.5
+#: Normalised singular values below this mark collinear parameters.
+COLLINEARITY_FLOOR = 1e-7
+#: A standard error above this fraction of the value leaves the parameter undetermined.
+UNDETERMINED_RELATIVE_ERROR = 0.5
+#: A standard error above this fraction of the value is reported as weak excitation.
+WEAK_RELATIVE_ERROR = 0.05
+#: A record whose simulated-velocity r² is below this gets a warning.
+POOR_FIT_R_SQUARED = 0.9
+CONFIDENCE = 0.95
+
+
+@dataclasses.dataclass(frozen=True)
+class Record:
+    """
+    One test's time series, sampled at times ``t`` [s] (sim time, need not be uniform).
+
+    ``u`` (N × inputs) holds the wheel inputs [N·m or V] as applied from each sample time to
+    the next (zero-order hold); ``wheel_speeds`` (N × wheels) [rad/s] in the model's wheel
+    order; ``twist`` (N × 2), optional: body (v [m/s], ω [rad/s]) from odometry or ground truth.
+    """
+
+    t: FloatArray
+    u: FloatArray
+    wheel_speeds: FloatArray
+    twist: FloatArray | None = None
+    name: str = ''
+
+    def __post_init__(self) -> None:
+        label = f'record {self.name!r}' if self.name else 'record'
+        t = _finite_array(label, 't', self.t, 1)
+        if t.size < 3 or not np.all(np.diff(t) > 0.0):
+            raise ValueError(f'{label}.t: need at least 3 strictly increasing times [s], got '
+                             f'{t.size} samples{"" if t.size < 3 else " not increasing"}')
+        object.__setattr__(self, 't', t)
+        for name in ('u', 'wheel_speeds', 'twist'):
+            value = getattr(self, name)
+            if value is None:
+                continue
+            array = _finite_array(label, name, value, 2)
+            if array.shape[0] != t.size:
+                raise ValueError(f'{label}.{name}: {array.shape[0]} rows for {t.size} sample '
+                                 'times')
+            object.__setattr__(self, name, array)
+        if self.twist is not None and self.twist.shape[1] != 2:
+            raise ValueError(f'{label}.twist: {self.twist.shape[1]} columns, need 2 (v, ω)')
+
+
+def _finite_array(label: str, name: str, value: Any, ndim: int) -> FloatArray:
+    """``value`` as a float array of ``ndim`` dimensions; ValueError naming the field."""
+    array = np.asarray(value, dtype=float)
+    if ndim == 2 and array.ndim == 1:
+        array = array[:, None]
+    if array.ndim != ndim:
+        raise ValueError(f'{label}.{name}: shape {array.shape}, need {ndim} dimension(s)')
+    if not np.all(np.isfinite(array)):
+        row = int(np.argwhere(~np.isfinite(array))[0][0])
+        raise ValueError(f'{label}.{name}[{row}] = {array[row]!r}: not finite')
+    return array
+
+
+@dataclasses.dataclass(frozen=True)
+class Estimate:
+    """
+    One fitted parameter: ``value`` with its standard error and 95 % interval, in ``unit``.
+
+    All three are None when the data do not identify the parameter; ``reason`` says why.
+    """
+
+    name: str
+    value: float | None
+    standard_error: float | None
+    interval: tuple[float, float] | None
+    unit: str
+    reason: str = ''
+
+    @property
+    def identified(self) -> bool:
+        """Whether the data determine this parameter."""
+        return self.value is not None
+
+
+@dataclasses.dataclass(frozen=True)
+class RecordScore:
+    """The identified model simulated on one record's inputs, against its wheel speeds."""
+
+    name: str
+    r_squared: float
+    rmse: float  # [rad/s]
+
+
+@dataclasses.dataclass(frozen=True)
+class Fit:
+    """
+    Result of :func:`fit` or :func:`fit_first_order`.
+
+    ``estimates`` by parameter name; ``fixed``: the base model's other numeric parameters,
+    taken as given; ``condition_number`` of the column-normalised, weighted regressor;
+    ``integral_r_squared`` of the window equations; ``scores``: simulated wheel-speed r² and
+    RMSE per record; ``refined``: the estimates come from the simulated-velocity refinement.
+    """
+
+    base: Model[Any]
+    estimates: dict[str, Estimate]
+    fixed: tuple[str, ...]
+    condition_number: float
+    integral_r_squared: float
+    scores: tuple[RecordScore, ...]
+    warnings: tuple[str, ...]
+    refined: bool
+    inputs: str = 'wheels'
+
+    @property
+    def not_identifiable(self) -> tuple[str, ...]:
+        """Names of the parameters the data do not identify."""
+        return tuple(n for n, e in self.estimates.items() if not e.identified)
+
+    def values(self) -> dict[str, float]:
+        """Identified values by name (parameters not identified are left out)."""
+        return {n: e.value for n, e in self.estimates.items() if e.value is not None}
+
+    def params(self) -> ParamsBase:
+        """Base parameters with the identified values replaced (valid, ready to save)."""
+        return _replaced(self.base.params, self.values())
+
+    def model(self) -> Model[Any]:
+        """The identified model."""
+        return type(self.base)(self.params())
+
+    def predict(self, record: Record) -> FloatArray:
+        """Wheel speeds [rad/s] the identified model simulates on ``record``'s inputs."""
+        return simulate_record(self.model(), record, _model_inputs(self.base, record,
+                                                                   self.inputs))
+
+    def validate(self, records: Sequence[Record],
+                 measurement: str = 'wheel_speeds') -> tuple[RecordScore, ...]:
+        """Simulated wheel-speed r² and RMSE of the identified model on held-out ``records``."""
+        model = self.model()
+        return tuple(_score(model, r, _model_inputs(self.base, r, self.inputs),
+                            _measured_wheels(self.base, r, measurement)) for r in records)
+
+
+# --- parameter bookkeeping ----------------------------------------------------------------
+def _field(params: ParamsBase, name: str) -> tuple[ParamsBase, dataclasses.Field[Any]]:
+    """The (possibly nested) parameter object holding ``name`` and its field."""
+    owner: ParamsBase = params
+    *path, leaf = name.split('.')
+    for part in path:
+        owner = getattr(owner, part)
+    fields = {f.name: f for f in dataclasses.fields(owner)}
+    return owner, fields[leaf]
+
+
+def _value(params: ParamsBase, name: str) -> float:
+    owner, fld = _field(params, name)
+    return float(getattr(owner, fld.name))
+
+
+def _unit(params: ParamsBase, name: str) -> str:
+    return str(_field(params, name)[1].metadata.get('unit', ''))
+
+
+def _lower_bound(params: ParamsBase, name: str) -> float:
+    meta = _field(params, name)[1].metadata
+    bounds = [b for b in (meta.get('gt'), meta.get('ge')) if b is not None]
+    return float(max(bounds)) if bounds else -math.inf
+
+
+def _replaced(params: ParamsBase, values: Mapping[str, float]) -> ParamsBase:
+    """Copy of ``params`` with ``values`` set; a fitted torque constant sets K_e = K_t too."""
+    top: dict[str, Any] = {n: v for n, v in values.items() if '.' not in n}
+    motor = {n.split('.', 1)[1]: v for n, v in values.items() if n.startswith('motor.')}
+    if 'torque_constant' in motor:
+        motor['back_emf_constant'] = motor['torque_constant']
+    if motor:
+        top['motor'] = dataclasses.replace(getattr(params, 'motor'), **motor)
+    return dataclasses.replace(params, **top)
+
+
+def _numeric_names(params: ParamsBase) -> tuple[str, ...]:
+    """Every numeric parameter, nested ones dotted (motor.torque_constant)."""
+    names: list[str] = []
+    for fld in dataclasses.fields(params):
+        kind = fld.metadata.get('kind')
+        if kind == 'number':
+            names.append(fld.name)
+        elif kind == 'nested':
+            names += [f'{fld.name}.{n}' for n in getattr(params, fld.name).numeric_names()]
+    return tuple(names)
+
+
+# --- data ------------------------------------------------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class _Data:
+    """One record prepared for the regression: inputs as the model takes them, speeds."""
+
+    t: FloatArray
+    u: FloatArray          # (N, inputs), clipped at the model's input limits
+    wheels: FloatArray     # (N, 2) [rad/s]
+    v: FloatArray          # (N,) [m/s]
+    w: FloatArray          # (N,) [rad/s]
+    starts: IntArray       # first sample of each window
+    ends: IntArray         # last sample of each window
+
+    def with_wheels(self, model: Model[Any], wheels: FloatArray) -> _Data:
+        """The same record with other wheel speeds (a simulation's)."""
+        v, w = _body_velocities(model, wheels)
+        return dataclasses.replace(self, wheels=wheels, v=v, w=w)
+
+    def integral(self, start_values: FloatArray, end_values: FloatArray) -> FloatArray:
+        """
+        Window integrals of an integrand given at each interval's start and end [· s].
+
+        Trapezoid per interval: the input held over the interval enters both ends.
+        """
+        per_interval = 0.5 * np.diff(self.t) * (start_values + end_values)
+        cumulative = np.concatenate(([0.0], np.cumsum(per_interval)))
+        return np.asarray(cumulative[self.ends] - cumulative[self.starts])
+
+    def state_integral(self, values: FloatArray) -> FloatArray:
+        """Window integrals of a function of the state sampled at the sample times."""
+        return self.integral(values[:-1], values[1:])
+
+    def held_integral(self, values: FloatArray) -> FloatArray:
+        """Window integrals of a held input (its value at each interval's start)."""
+        return self.integral(values[:-1], values[:-1])
+
+    def change(self, values: FloatArray) -> FloatArray:
+        """Change of a sampled quantity over each window."""
+        return np.asarray(values[self.ends] - values[self.starts])
+
+
+def _kinematics_matrix(model: Model[Any]) -> FloatArray:
+    """The model's forward kinematics (linear) as a matrix: (v, ω) = M · wheel speeds."""
+    columns = [model.forward_kinematics(e) for e in np.eye(2)]
+    return np.array([[c[0] for c in columns], [c[2] for c in columns]])
+
+
+def _body_velocities(model: Model[Any], wheels: FloatArray) -> tuple[FloatArray, FloatArray]:
+    twist = wheels @ _kinematics_matrix(model).T
+    return np.asarray(twist[:, 0]), np.asarray(twist[:, 1])
+
+
+def _measured_wheels(model: Model[Any], record: Record, measurement: str) -> FloatArray:
+    """Measured wheel speeds: the record's, or the inverse kinematics of its twist."""
+    if measurement not in MEASUREMENTS:
+        raise ValueError(f'measurement = {measurement!r}: must be one of '
+                         f'{", ".join(MEASUREMENTS)}')
+    if measurement == 'twist':
+        if record.twist is None:
+            raise ValueError(f'measurement = \'twist\': record {record.name!r} has no twist')
+        return np.asarray(record.twist @ np.linalg.inv(_kinematics_matrix(model)).T)
+    if record.wheel_speeds.shape[1] != 2:
+        raise ValueError(f'record {record.name!r}.wheel_speeds: '
+                         f'{record.wheel_speeds.shape[1]} columns, {model.kind} has 2 wheels '
+                         f'{model.wheel_joint_names}')
+    return record.wheel_speeds
+
+
+def _model_inputs(model: Model[Any], record: Record, inputs: str) -> FloatArray:
+    """
+    The record's inputs as ``model`` takes them, clipped at its limits.
+
+    ``inputs='wheels'`` on a ``first_order`` model maps wheel inputs (left, right) to the
+    commands ((u_r + u_l)/2, (u_r - u_l)/2) of :func:`models.first_order.from_dc_drive`.
+    """
+    u = record.u
+    if inputs == 'wheels' and isinstance(model, FirstOrder):
+        u = np.column_stack([0.5 * (u[:, 1] + u[:, 0]), 0.5 * (u[:, 1] - u[:, 0])])
+    if u.shape[1] != len(model.input_names):
+        raise ValueError(f'record {record.name!r}.u: {u.shape[1]} columns, {model.kind} takes '
+                         f'{len(model.input_names)} inputs {model.input_names}')
+    low, high = model.input_limits()
+    return np.asarray(np.clip(u, low, high))
+
+
+def _windows(t: FloatArray, window: float) -> tuple[IntArray, IntArray]:
+    """Consecutive windows of about ``window`` [s]: first and last sample of each."""
+    edges = np.unique(np.searchsorted(t, t[0] + window * np.arange(
+        0.0, math.floor((t[-1] - t[0]) / window) + 1.0) - 1e-9 * window))
+    edges = edges[edges < t.size]
+    if edges[-1] != t.size - 1 and t[-1] - t[edges[-1]] >= 0.5 * window:
+        edges = np.append(edges, t.size - 1)
+    if edges.size < 2:
+        edges = np.array([0, t.size - 1])
+    return edges[:-1].astype(np.int64), edges[1:].astype(np.int64)
+
+
+def _prepare(model: Model[Any], record: Record, inputs: str, measurement: str,
+             window: float) -> _Data:
+    wheels = _measured_wheels(model, record, measurement)
+    v, w = _body_velocities(model, wheels)
+    starts, ends = _windows(record.t, window)
+    return _Data(record.t, _model_inputs(model, record, inputs), wheels, v, w, starts, ends)
+
+
+# --- simulation -----------------------------------------------------------------------------
+def simulate_record(model: Model[Any], record: Record, u: FloatArray | None = None,
+                    max_step: float = 0.01) -> FloatArray:
+    """
+    Wheel speeds [rad/s] of ``model`` driven by the record's inputs, at its sample times.
+
+    Starts at the record's first measured wheel speeds (rolling, actuator at steady state);
+    each input is held over its interval, integrated with RK4 in steps of at most
+    ``max_step`` [s] (``integrators.list_stepper``). ``u``: inputs as the model takes them
+    (default: the record's).
+    """
+    inputs = record.u if u is None else u
+    v0, w0 = _body_velocities(model, record.wheel_speeds[:1, :2])
+    x = model.moving_state((float(v0[0]), 0.0, float(w0[0])), inputs[0]).tolist()
+    advance = integrators.list_stepper(model, 'rk4')
+    out = np.empty((record.t.size, len(model.wheel_joint_names)))
+    out[0] = model.wheel_speeds(np.array(x))
+    for j, interval in enumerate(np.diff(record.t)):
+        steps = max(1, math.ceil(interval / max_step - 1e-9))
+        uj = inputs[j].tolist()
+        for _ in range(steps):
+            x = advance(x, uj, interval / steps)
+        out[j + 1] = model.wheel_speeds(np.array(x))
+    return out
+
+
+def _score(model: Model[Any], record: Record, u: FloatArray, measured: FloatArray,
+           simulated: FloatArray | None = None) -> RecordScore:
+    predicted = simulate_record(model, record, u) if simulated is None else simulated
+    error = predicted - measured
+    spread = measured - measured.mean(axis=0)
+    total = float(np.sum(spread ** 2))
+    r_squared = 1.0 - float(np.sum(error ** 2)) / total if total > 0.0 else math.nan
+    return RecordScore(record.name, r_squared, float(np.sqrt(np.mean(error ** 2))))
+
+
+# --- the two problems -----------------------------------------------------------------------
+class _Problem:
+    """A model written as window equations Σ_j c_j col_j + known = 0, affine in c."""
+
+    inputs = 'wheels'
+    linear_passes = 1
+
+    def __init__(self, base: Model[Any]) -> None:
+        self.base = base
+
+    def coefficient_names(self, free: Sequence[str]) -> list[str]:
+        """The linear coefficients that carry the free parameters."""
+        return list(free)
+
+    def coefficients(self, values: Mapping[str, float]) -> dict[str, float]:
+        """Every coefficient's value for the physical ``values``."""
+        return dict(values)
+
+    def physical(self, free: Sequence[str], coefficients: Mapping[str, float]
+                 ) -> dict[str, float]:
+        """The free physical parameters from their coefficients."""
+        return {n: coefficients[n] for n in free}
+
+    def columns(self, data: Sequence[_Data], values: Mapping[str, float]
+                ) -> tuple[dict[str, FloatArray], FloatArray, IntArray]:
+        """Column per coefficient, the known column and each row's group."""
+        raise NotImplementedError
+
+    def group_weights(self) -> FloatArray:
+        """Initial weight of each row group (their units differ)."""
+        raise NotImplementedError
+
+
+class _DiffDriveProblem(_Problem):
+    """``diff_drive`` with a torque or DC-motor actuator: force and yaw-torque rows."""
+
+    def __init__(self, base: Model[Any]) -> None:
+        super().__init__(base)
+        assert isinstance(base, DiffDrive)
+        self.drive: DiffDrive = base
+        self.dc = base.actuator_kind == 'dc_motor'
+        self.linear_passes = 4 if self.dc else 1
+        p = base.params
+        r, a = p.wheel_radius, base.half_track
+        #: Weights of the (left, right) wheel torques in the force and yaw-torque rows.
+        self.force_map, self.torque_map = (1.0 / r, 1.0 / r), (-a / r, a / r)
+
+    def coefficient_names(self, free: Sequence[str]) -> list[str]:
+        names = [n for n in free if n not in MOTOR_PAIR]
+        return names + (['drive_gain', 'emf_gain'] if MOTOR_PAIR[0] in free else [])
+
+    def coefficients(self, values: Mapping[str, float]) -> dict[str, float]:
+        coefficients = {n: values[n] for n in DIFF_DRIVE_PARAMETERS['torque']}
+        if self.dc:
+            k_t, k_e = values['motor.torque_constant'], values['motor.back_emf_constant']
+            resistance = values['motor.armature_resistance']
+            coefficients['drive_gain'] = k_t / resistance
+            coefficients['emf_gain'] = k_t * k_e / resistance
+        return coefficients
+
+    def physical(self, free: Sequence[str], coefficients: Mapping[str, float]
+                 ) -> dict[str, float]:
+        values = {n: coefficients[n] for n in free if n not in MOTOR_PAIR}
+        if MOTOR_PAIR[0] in free:
+            k = coefficients['emf_gain'] / coefficients['drive_gain']
+            values[MOTOR_PAIR[0]] = values['motor.back_emf_constant'] = k
+            values[MOTOR_PAIR[1]] = k / coefficients['drive_gain']
+        return values
+
+    def group_weights(self) -> FloatArray:
+        return np.array([1.0, 1.0 / self.drive.half_track])
+
+    def columns(self, data: Sequence[_Data], values: Mapping[str, float]
+                ) -> tuple[dict[str, FloatArray], FloatArray, IntArray]:
+        parts = [self._record_columns(d, values) for d in data]
+        names = parts[0][0].keys()
+        columns = {n: np.concatenate([c[n][g] for g in (0, 1) for c, _ in parts])
+                   for n in names}
+        known = np.concatenate([k[g] for g in (0, 1) for _, k in parts])
+        groups = np.concatenate([np.full(c['mass'][g].size, g, dtype=np.int64)
+                                 for g in (0, 1) for c, _ in parts])
+        return columns, known, groups
+
+    def _rows(self, wheel_terms: Sequence[FloatArray]) -> tuple[FloatArray, FloatArray]:
+        """Force and yaw-torque rows of per-wheel (left, right) torque integrals."""
+        force = sum(k * t for k, t in zip(self.force_map, wheel_terms))
+        torque = sum(k * t for k, t in zip(self.torque_map, wheel_terms))
+        return np.asarray(force), np.asarray(torque)
+
+    def _record_columns(self, d: _Data, values: Mapping[str, float]
+                        ) -> tuple[dict[str, tuple[FloatArray, FloatArray]],
+                                   tuple[FloatArray, FloatArray]]:
+        p, model = self.drive.params, self.drive
+        r, a, b = p.wheel_radius, model.half_track, p.cog_offset
+        i0 = model.total_wheel_inertia
+        dv, dw = d.change(d.v), d.change(d.w)
+        wheel_angle = [d.state_integral(d.wheels[:, i]) for i in range(2)]
+        sign = [d.state_integral(np.tanh(d.wheels[:, i] / p.friction_smoothing))
+                for i in range(2)]
+        rolling = r * p.rolling_resistance * GRAVITY / 2.0
+        sign_f, sign_t = self._rows(sign)
+        columns = {
+            'mass': (dv - b * d.state_integral(d.w ** 2) + rolling * sign_f,
+                     b * b * dw + b * d.state_integral(d.v * d.w) + rolling * sign_t),
+            'inertia': (np.zeros_like(dw), dw),
+            'viscous_friction': self._rows(wheel_angle),
+            'coulomb_friction': (sign_f, sign_t),
+        }
+        known_f = 2.0 * i0 / r ** 2 * dv
+        known_t = 2.0 * a * a * i0 / r ** 2 * dw
+        if not self.dc:
+            drive_f, drive_t = self._rows([d.held_integral(d.u[:, i]) for i in range(2)])
+            return columns, (known_f - drive_f, known_t - drive_t)
+        drive, emf, damping = self._motor_terms(d, values)
+        columns['drive_gain'] = self._rows(drive)
+        emf_f, emf_t = self._rows(emf)
+        columns['emf_gain'] = (-emf_f, -emf_t)
+        damp_f, damp_t = self._rows(damping)
+        return columns, (known_f + damp_f, known_t + damp_t)
+
+    def _motor_terms(self, d: _Data, values: Mapping[str, float]
+                     ) -> tuple[list[FloatArray], list[FloatArray], list[FloatArray]]:
+        """Per-wheel ∫k N V, ∫k N² ω and ∫N² b_m ω (torque = c_d·first - c_e·second - third)."""
+        motor = self.drive.params.motor
+        n, eta = motor.gear_ratio, motor.gear_efficiency
+        k_e = values['motor.back_emf_constant']
+        drive, emf, damping = [], [], []
+        for i in range(2):
+            volts, w = d.u[:-1, i], d.wheels[:, i]
+
+            def gear(speed: FloatArray) -> FloatArray:
+                current_sign = volts - k_e * n * speed
+                return np.where(current_sign * speed >= 0.0, eta, 1.0 / eta)
+            k_start, k_end = gear(w[:-1]), gear(w[1:])
+            drive.append(d.integral(n * k_start * volts, n * k_end * volts))
+            emf.append(d.integral(n * n * k_start * w[:-1], n * n * k_end * w[1:]))
+            damping.append(n * n * motor.viscous_damping * d.state_integral(w))
+        return drive, emf, damping
+
+
+class _FirstOrderProblem(_Problem):
+    """``first_order``: one row per window and axis, τ Δy + ∫y - K ∫u = 0."""
+
+    def __init__(self, base: Model[Any], inputs: str) -> None:
+        super().__init__(base)
+        self.inputs = inputs
+
+    def group_weights(self) -> FloatArray:
+        return np.ones(2)
+
+    def columns(self, data: Sequence[_Data], values: Mapping[str, float]
+                ) -> tuple[dict[str, FloatArray], FloatArray, IntArray]:
+        columns: dict[str, list[FloatArray]] = {n: [] for n in FIRST_ORDER_PARAMETERS}
+        known, groups = [], []
+        for axis, prefix in enumerate(('linear', 'angular')):
+            for d in data:
+                y = d.v if axis == 0 else d.w
+                zero = np.zeros(d.starts.size)
+                for name in FIRST_ORDER_PARAMETERS:
+                    own = name.startswith(prefix)
+                    columns[name].append(
+                        (d.change(y) if name.endswith('time_constant')
+                         else -d.held_integral(d.u[:, axis])) if own else zero)
+                known.append(d.state_integral(y))
+                groups.append(np.full(zero.size, axis, dtype=np.int64))
+        return ({n: np.concatenate(c) for n, c in columns.items()}, np.concatenate(known),
+                np.concatenate(groups))
+
+
+# --- least squares --------------------------------------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class _Solution:
+    coefficients: FloatArray
+    covariance: FloatArray
+    weights: FloatArray      # per row
+    condition_number: float
+    r_squared: float
+    dof: int
+
+
+def _solve(a: FloatArray, y: FloatArray, groups: IntArray, group_weights: FloatArray
+           ) -> _Solution:
+    """Weighted least squares, rows reweighted by the residual RMS of their group."""
+    weights = group_weights[groups]
+    rows, count = a.shape
+    dof = max(rows - count, 1)
+    for _ in range(2):
+        aw, yw = a * weights[:, None], y * weights
+        norms = np.linalg.norm(aw, axis=0)
+        norms[norms == 0.0] = 1.0
+        scaled, *_ = np.linalg.lstsq(aw / norms, yw, rcond=None)
+        residual = yw - (aw / norms) @ scaled
+        for g in np.unique(groups):
+            rms = math.sqrt(float(np.mean(residual[groups == g] ** 2)) * rows / dof)
+            if rms > 0.0:
+                weights[groups == g] /= rms
+    aw, yw = a * weights[:, None], y * weights
+    norms = np.linalg.norm(aw, axis=0)
+    norms[norms == 0.0] = 1.0
+    scaled, *_ = np.linalg.lstsq(aw / norms, yw, rcond=None)
+    residual = yw - (aw / norms) @ scaled
+    variance = float(residual @ residual) / dof
+    normal_inverse = np.linalg.pinv((aw / norms).T @ (aw / norms))
+    singular = np.linalg.svd(aw / norms, compute_uv=False)
+    spread = float(np.sum((yw - yw.mean()) ** 2))
+    return _Solution(
+        coefficients=scaled / norms,
+        covariance=variance * normal_inverse / np.outer(norms, norms),
+        weights=weights,
+        condition_number=float(singular[0] / singular[-1]) if singular[-1] > 0 else math.inf,
+        r_squared=1.0 - float(residual @ residual) / spread if spread > 0 else math.nan,
+        dof=dof)
+
+
+@dataclasses.dataclass
+class _Stage:
+    """State of one identification: what is free, the values, statistics and findings."""
+
+    free: list[str]
+    values: dict[str, float]
+    covariance: FloatArray
+    solution: _Solution | None = None
+    reasons: dict[str, str] = dataclasses.field(default_factory=dict)
+    warnings: list[str] = dataclasses.field(default_factory=list)
+
+
+def _linear(problem: _Problem, data: Sequence[_Data], stage: _Stage) -> None:
+    """Solve the window equations for the free parameters (repeated for the gear factor)."""
+    names = problem.coefficient_names(stage.free)
+    for _ in range(problem.linear_passes):
+        columns, known, groups = problem.columns(data, stage.values)
+        every = problem.coefficients(stage.values)
+        y = -known - sum((every[n] * c for n, c in columns.items() if n not in names),
+                         np.zeros_like(known))
+        a = np.column_stack([columns[n] for n in names])
+        solution = _solve(a, y, groups, problem.group_weights())
+        coefficients = dict(zip(names, solution.coefficients.tolist()))
+        stage.values.update(problem.physical(stage.free, coefficients))
+    stage.solution = solution
+    jacobian = _map_jacobian(problem, stage.free, names, solution.coefficients)
+    stage.covariance = jacobian @ solution.covariance @ jacobian.T
+
+
+def _map_jacobian(problem: _Problem, free: Sequence[str], names: Sequence[str],
+                  coefficients: FloatArray) -> FloatArray:
+    """d(free physical parameters)/d(coefficients), by central differences."""
+    jacobian = np.zeros((len(free), len(names)))
+    for j in range(len(names)):
+        step = 1e-6 * max(abs(float(coefficients[j])), 1e-12)
+        up, down = coefficients.copy(), coefficients.copy()
+        up[j] += step
+        down[j] -= step
+        hi = problem.physical(free, dict(zip(names, up.tolist())))
+        lo = problem.physical(free, dict(zip(names, down.tolist())))
+        jacobian[:, j] = [(hi[n] - lo[n]) / (2.0 * step) for n in free]
+    return jacobian
+
+
+def _trial_model(problem: _Problem, values: Mapping[str, float]) -> Model[Any]:
+    """The base model with the values that are valid (others stay at the base's)."""
+    params = problem.base.params
+    for name, value in values.items():
+        try:
+            params = _replaced(params, {name: value})
+        except ValueError:
+            continue
+    return type(problem.base)(params)
+
+
+def _unidentifiable(problem: _Problem, measured: Sequence[_Data], simulated: Sequence[_Data],
+                    stage: _Stage) -> dict[str, str]:
+    """Free parameters the data do not identify, with the reason (see the module doc)."""
+    assert stage.solution is not None
+    names = problem.coefficient_names(stage.free)
+    weights = stage.solution.weights
+    cols_m = problem.columns(measured, stage.values)[0]
+    cols_s, known_s, _ = problem.columns(simulated, stage.values)
+    base_coefficients = problem.coefficients(_base_values(problem.base, stage.free))
+    coefficients = problem.coefficients(stage.values)
+    size = {n: float(np.linalg.norm(weights * cols_s[n])) * max(
+        abs(coefficients[n]), abs(base_coefficients[n])) for n in names}
+    largest = max([float(np.linalg.norm(weights * known_s))] + list(size.values()))
+    coefficient_reasons: dict[str, str] = {}
+    for n in names:
+        measured_norm = float(np.linalg.norm(weights * cols_m[n]))
+        simulated_norm = float(np.linalg.norm(weights * cols_s[n]))
+        scale = max(abs(coefficients[n]), abs(base_coefficients[n]))
+        if simulated_norm == 0.0 or (scale > 0.0 and size[n] <= EXCITATION_FLOOR * largest):
+            coefficient_reasons[n] = (f'not excited by the data: its term is '
+                                      f'{size[n] / largest:.1e} of the largest in the equations')
+        elif simulated_norm < SIGNAL_FRACTION_FLOOR * measured_norm:
+            coefficient_reasons[n] = ('not excited by the data: its measured term is mostly '
+                                      f'noise (the motion explains '
+                                      f'{simulated_norm / measured_norm:.0%} of it)')
+    coefficient_reasons.update(_collinear(names, [weights * cols_s[n] for n in names],
+                                          coefficient_reasons))
+    reasons = _physical_reasons(problem, stage.free, coefficient_reasons)
+    if not reasons:
+        for i, n in enumerate(stage.free):
+            scale = max(abs(stage.values[n]), abs(_value(problem.base.params, n)))
+            error = math.sqrt(max(float(stage.covariance[i, i]), 0.0))
+            if scale > 0.0 and error > UNDETERMINED_RELATIVE_ERROR * scale:
+                reasons[n] = (f'undetermined by the data: standard error {error:.3g} against '
+                              f'a value of {stage.values[n]:.3g}')
+    return reasons
+
+
+def _collinear(names: Sequence[str], columns: Sequence[FloatArray],
+               excluded: Mapping[str, str]) -> dict[str, str]:
+    """Coefficients in a near-null direction of the column-normalised regressor."""
+    kept = [i for i, n in enumerate(names) if n not in excluded]
+    if len(kept) < 2:
+        return {}
+    matrix = np.column_stack([columns[i] / np.linalg.norm(columns[i]) for i in kept])
+    _, singular, vt = np.linalg.svd(matrix, full_matrices=False)
+    reasons = {}
+    for s, direction in zip(singular, vt):
+        if s > COLLINEARITY_FLOOR * singular[0]:
+            continue
+        involved = [names[kept[i]] for i, c in enumerate(direction) if abs(c) > 0.1]
+        for n in involved:
+            others = ', '.join(m for m in involved if m != n)
+            reasons[n] = f'collinear with {others}: the data determine only a combination'
+    return reasons
+
+
+def _physical_reasons(problem: _Problem, free: Sequence[str],
+                      coefficient_reasons: Mapping[str, str]) -> dict[str, str]:
+    """Reasons per physical parameter (a motor coefficient flags both motor constants)."""
+    reasons = {n: coefficient_reasons[n] for n in free if n in coefficient_reasons}
+    motor = [coefficient_reasons[c] for c in ('drive_gain', 'emf_gain')
+             if c in coefficient_reasons]
+    if motor:
+        names = {'drive_gain': 'K/R', 'emf_gain': 'K²/R'}
+        which = [names[c] for c in ('drive_gain', 'emf_gain') if c in coefficient_reasons]
+        for n in MOTOR_PAIR:
+            reasons[n] = f'{" and ".join(which)}: {motor[0]}'
+    return reasons
+
+
+def _base_values(base: Model[Any], names: Sequence[str]) -> dict[str, float]:
+    """The base's values of ``names`` and of every parameter the window equations use."""
+    if isinstance(base, FirstOrder):
+        every = list(FIRST_ORDER_PARAMETERS)
+    elif base.actuator_kind == 'dc_motor':
+        every = [*DIFF_DRIVE_PARAMETERS['dc_motor'], 'motor.back_emf_constant']
+    else:
+        every = list(DIFF_DRIVE_PARAMETERS['torque'])
+    return {n: _value(base.params, n) for n in dict.fromkeys([*every, *names])}
+
+
+def _refine(problem: _Problem, records: Sequence[Record], inputs: Sequence[FloatArray],
+            measured: Sequence[FloatArray], stage: _Stage, max_step: float) -> None:
+    """Least squares on the simulated wheel-speed error, from the current values."""
+    params = problem.base.params
+    scale = np.array([abs(stage.values[n]) or abs(_value(params, n)) or 1.0
+                      for n in stage.free])
+    lower = np.array([_lower_bound(params, n) for n in stage.free]) / scale
+    lower = np.where(lower > 0.0, lower + 1e-9, lower)
+    start = np.maximum(np.array([stage.values[n] for n in stage.free]) / scale, lower + 1e-6)
+
+    def residual(z: FloatArray) -> FloatArray:
+        values = {**stage.values, **dict(zip(stage.free, (z * scale).tolist()))}
+        model = type(problem.base)(_replaced(params, values))
+        return np.concatenate([(simulate_record(model, r, u, max_step) - m).ravel()
+                               for r, u, m in zip(records, inputs, measured)])
+
+    result = optimize.least_squares(residual, start, bounds=(lower, np.inf), diff_step=1e-5,
+                                    x_scale=1.0, max_nfev=30 * (len(start) + 1))
+    stage.values.update(dict(zip(stage.free, (result.x * scale).tolist())))
+    dof = max(result.fun.size - len(start), 1)
+    variance = 2.0 * float(result.cost) / dof
+    covariance = variance * np.linalg.pinv(result.jac.T @ result.jac)
+    stage.covariance = covariance * np.outer(scale, scale)
+    if not result.success:
+        stage.warnings.append(f'refinement stopped: {result.message}')
+
+
+# --- the public fits ------------------------------------------------------------------------
+def fit(base_model: Model[Any], records: Sequence[Record],
+        fit: Sequence[str] = ('mass', 'inertia', 'viscous_friction', 'coulomb_friction'),
+        window: float = 0.25, refine: bool | None = None, measurement: str = 'wheel_speeds',
+        max_step: float = 0.01) -> Fit:
+    """
+    Identify the ``fit`` parameters of a ``diff_drive`` from ``records``.
+
+    ``base_model`` gives the actuator and every parameter not fitted (geometry, wheel
+    inertia, cog_offset, smoothing; for DC motors the gear, efficiency and rotor damping).
+    ``fit`` names any of :data:`DIFF_DRIVE_PARAMETERS` for the actuator
+    (``motor.torque_constant`` and ``motor.armature_resistance`` together; K_e is set to the
+    fitted K_t). ``window`` [s]: length of the integral-form windows. ``refine``: refine on
+    the simulated wheel speeds (default: when the motor constants are fitted, the only
+    parameters that enter nonlinearly). ``measurement``: the records' ``wheel_speeds`` or
+    their ``twist``. ``max_step`` [s]: the longest RK4 step of the simulations.
+    """
+    if not isinstance(base_model, DiffDrive):
+        raise ValueError(f'fit: base_model is {base_model.kind!r}; fit identifies diff_drive '
+                         '(use fit_first_order for first_order)')
+    free = _check_names(fit, DIFF_DRIVE_PARAMETERS[base_model.actuator_kind],
+                        f'diff_drive with actuator {base_model.actuator_kind}')
+    if (MOTOR_PAIR[0] in free) != (MOTOR_PAIR[1] in free):
+        raise ValueError(f'fit = {list(fit)!r}: {MOTOR_PAIR[0]} and {MOTOR_PAIR[1]} are fitted '
+                         'together (the data determine K/R and K²/R)')
+    nonlinear = MOTOR_PAIR[0] in free
+    return _identify(_DiffDriveProblem(base_model), records, free,
+                     nonlinear if refine is None else refine, window, measurement, max_step)
+
+
+def fit_first_order(base_model: Model[Any], records: Sequence[Record],
+                    fit: Sequence[str] = FIRST_ORDER_PARAMETERS, inputs: str = 'commands',
+                    window: float = 0.25, refine: bool = True,
+                    measurement: str = 'wheel_speeds', max_step: float = 0.002) -> Fit:
+    """
+    Identify time constant and gain per axis of a ``first_order`` model from step responses.
+
+    ``inputs``: the records' ``u`` are the model's commands (``'commands'``) or wheel inputs
+    (left, right) mapped to ((u_r + u_l)/2, (u_r - u_l)/2) (``'wheels'``, e.g. DC-motor
+    voltages, as :func:`models.first_order.from_dc_drive` defines the commands). The body
+    velocities come from the wheel speeds through the base's kinematics (or the ``twist``).
+    ``refine``: refine on the simulated wheel speeds, which removes the trapezoid rule's bias
+    of τ, about (Δt/τ)²/12 for samples Δt apart. Other arguments as for :func:`fit`.
+    """
+    if not isinstance(base_model, FirstOrder):
+        raise ValueError(f'fit_first_order: base_model is {base_model.kind!r}, not first_order')
+    if inputs not in FIRST_ORDER_INPUTS:
+        raise ValueError(f'inputs = {inputs!r}: must be one of {", ".join(FIRST_ORDER_INPUTS)}')
+    free = _check_names(fit, FIRST_ORDER_PARAMETERS, 'first_order')
+    return _identify(_FirstOrderProblem(base_model, inputs), records, free, refine, window,
+                     measurement, max_step)
+
+
+def _check_names(names: Sequence[str], valid: Sequence[str], what: str) -> list[str]:
+    if isinstance(names, str):
+        names = [names]
+    unknown = [n for n in names if n not in valid]
+    if unknown or not names:
+        raise ValueError(f'fit = {list(names)!r}: {", ".join(unknown) or "nothing"} cannot be '
+                         f'fitted for {what}; valid: {", ".join(valid)}')
+    return list(dict.fromkeys(names))
+
+
+def _identify(problem: _Problem, records: Sequence[Record], free: list[str], refine: bool,
+              window: float, measurement: str, max_step: float) -> Fit:
+    if not records:
+        raise ValueError('records: need at least one record')
+    if not (window > 0.0 and math.isfinite(window)):
+        raise ValueError(f'window = {window!r}: must be a finite number > 0 [s]')
+    if not (max_step > 0.0 and math.isfinite(max_step)):
+        raise ValueError(f'max_step = {max_step!r}: must be a finite number > 0 [s]')
+    base = problem.base
+    data = [_prepare(base, r, problem.inputs, measurement, window) for r in records]
+    inputs = [d.u for d in data]
+    stage = _Stage(list(free), _base_values(base, free), np.zeros((0, 0)))
+    while stage.free:
+        _linear(problem, data, stage)
+        trial = _trial_model(problem, stage.values)
+        simulated = [d.with_wheels(base, simulate_record(trial, r, d.u, max_step))
+                     for d, r in zip(data, records)]
+        reasons = _unidentifiable(problem, data, simulated, stage)
+        if not reasons:
+            break
+        stage.reasons.update(reasons)
+        stage.free = [n for n in stage.free if n not in reasons]
+        stage.values = {**stage.values, **_base_values(base, list(reasons))}
+    refined = refine and bool(stage.free)
+    if refined:
+        _refine(problem, records, inputs, [d.wheels for d in data], stage, max_step)
+    return _report(problem, records, data, stage, free, refined, max_step)
+
+
+def _report(problem: _Problem, records: Sequence[Record], data: Sequence[_Data],
+            stage: _Stage, requested: Sequence[str], refined: bool, max_step: float) -> Fit:
+    base = problem.base
+    dof = stage.solution.dof if stage.solution is not None else 1
+    quantile = float(stats.t.ppf(0.5 + CONFIDENCE / 2.0, dof))
+    estimates, warnings = {}, list(stage.warnings)
+    for name in requested:
+        unit = _unit(base.params, name)
+        if name in stage.reasons:
+            estimates[name] = Estimate(name, None, None, None, unit, stage.reasons[name])
+            warnings.append(f'{name}: not identifiable, {stage.reasons[name]}')
+            continue
+        i = stage.free.index(name)
+        value = stage.values[name]
+        error = math.sqrt(max(float(stage.covariance[i, i]), 0.0))
+        estimates[name] = Estimate(name, value, error,
+                                   (value - quantile * error, value + quantile * error), unit)
+        if error > WEAK_RELATIVE_ERROR * abs(value):
+            warnings.append(f'{name}: weakly excited, standard error {error:.3g} {unit} is '
+                            f'{error / abs(value) if value else math.inf:.0%} of the value')
+    result = Fit(base, estimates, tuple(n for n in _numeric_names(base.params)
+                                        if n not in stage.free),
+                 stage.solution.condition_number if stage.solution else math.nan,
+                 stage.solution.r_squared if stage.solution else math.nan, (), (),
+                 refined, problem.inputs)
+    model = result.model()
+    scores = tuple(_score(model, r, d.u, d.wheels, simulate_record(model, r, d.u, max_step))
+                   for r, d in zip(records, data))
+    warnings += [f'record {s.name!r}: simulated-velocity r² = {s.r_squared:.3f}: the model '
+                 'does not reproduce it' for s in scores if s.r_squared < POOR_FIT_R_SQUARED]
+    return dataclasses.replace(result, scores=scores, warnings=tuple(warnings))
