@@ -82,44 +82,36 @@ def run(model: models.Model, command: Command, duration: float, name: str,
 
 
 def sysid_command(level: float, ramp: bool, sign: float, turn: bool, limit: float,
-                  coast: float, radius: float, half_track: float) -> Command:
-    """SysId test: ramp (level per s) or step, until the speed ``limit``, then coast."""
-    state = {'stop': math.inf}
+                  drive_time: float, model: models.Model) -> Command:
+    """SysId test: ramp (level per s) or step for drive_time or to the speed limit, then 0."""
+    stop = [drive_time]
 
     def command(t: float, wheels: np.ndarray) -> np.ndarray:
-        speed = abs(radius * (wheels[1] - wheels[0]) / (2 * half_track) if turn
-                    else radius * (wheels[0] + wheels[1]) / 2)
-        if speed > limit and state['stop'] == math.inf:
-            state['stop'] = t
-        if t >= state['stop']:
+        _, _, yaw_rate = model.forward_kinematics(wheels)
+        speed = abs(yaw_rate if turn else model.forward_kinematics(wheels)[0])
+        if speed > limit:
+            stop[0] = min(stop[0], t)
+        if t >= stop[0]:
             return np.zeros(2)
         value = sign * (level * t if ramp else level)
         return np.array([-value, value] if turn else [value, value])
     return command
 
 
-def sysid_records(model: models.Model, ramp_rate: float, step: float, seed: int,
-                  turn: bool = True) -> list[tuple[Record, Record]]:
-    """The eight SysId tests (four without ``turn``), noisy and exact."""
-    r, a = model.params.wheel_radius, model.params.wheel_separation / 2
+def sysid_records(model: models.Model, ramp_rate: float, step: float, ramp_time: float,
+                  seed: int, turn: bool = True) -> list[tuple[Record, Record]]:
+    """SysId's tests (the four straight ones without ``turn``), each (noisy, exact)."""
     tests = []
     for turning in ((False, True) if turn else (False,)):
-        limit = 3.0 if turning else 0.6
         for ramp in (True, False):
             for sign in (1.0, -1.0):
-                level = ramp_rate if ramp else step
-                duration = (limit / 0.1 if ramp else 1.5)
-                command = sysid_command(level, ramp, sign, turning, limit, 1.5, r, a)
+                drive_time = ramp_time if ramp else 1.0
+                command = sysid_command(ramp_rate if ramp else step, ramp, sign, turning,
+                                        3.0 if turning else 0.6, drive_time, model)
                 name = (f'{"rotation" if turning else "linear"}-'
                         f'{"ramp" if ramp else "step"}-{"forward" if sign > 0 else "backward"}')
-                tests.append(run(model, command, 0.0, name, seed + len(tests)) if False
-                             else run(model, _until_stopped(command, duration), duration,
-                                      name, seed + len(tests)))
+                tests.append(run(model, command, drive_time + 1.5, name, seed + len(tests)))
     return tests
-
-
-def _until_stopped(command: Command, duration: float) -> Command:
-    return command
 
 
 def figure_eight(model: models.Model, mean: float, swing: float, seed: int) -> Record:
