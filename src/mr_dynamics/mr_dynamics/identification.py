@@ -79,6 +79,8 @@ WEAK_RELATIVE_ERROR = 0.05
 #: A record whose simulated-velocity r² is below this gets a warning.
 POOR_FIT_R_SQUARED = 0.9
 CONFIDENCE = 0.95
+#: Length of the record pieces the refinement simulates [s].
+REFINE_PIECE = 5.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -515,9 +517,9 @@ class _DiffDriveProblem(_Problem):
             drive_f, drive_t = self._rows([d.held_integral(d.u[:, i]) for i in range(2)])
             return columns, (known_f - drive_f, known_t - drive_t)
         drive, emf, damping = self._motor_terms(d, values)
-        columns['drive_gain'] = self._rows(drive)
-        emf_f, emf_t = self._rows(emf)
-        columns['emf_gain'] = (-emf_f, -emf_t)
+        drive_f, drive_t = self._rows(drive)
+        columns['drive_gain'] = (-drive_f, -drive_t)
+        columns['emf_gain'] = self._rows(emf)
         damp_f, damp_t = self._rows(damping)
         return columns, (known_f + damp_f, known_t + damp_t)
 
@@ -752,27 +754,67 @@ def _base_values(base: Model[Any], names: Sequence[str]) -> dict[str, float]:
     return {n: _value(base.params, n) for n in dict.fromkeys([*every, *names])}
 
 
+def _segments(records: Sequence[Record], inputs: Sequence[FloatArray],
+              measured: Sequence[FloatArray], duration: float
+              ) -> list[tuple[Record, FloatArray, FloatArray]]:
+    """
+    Pieces of the records for the refinement, at most ``duration`` [s] in all.
+
+    Records are cut into pieces of ``REFINE_PIECE`` [s], of which evenly spaced ones are kept;
+    each piece is simulated from its own first measured state.
+    """
+    pieces = []
+    for record, u, m in zip(records, inputs, measured):
+        starts, ends = _windows(record.t, REFINE_PIECE)
+        for first, last in zip(starts.tolist(), ends.tolist()):
+            cut = slice(first, last + 1)
+            pieces.append((Record(record.t[cut], record.u[cut], m[cut], name=record.name),
+                           u[cut], m[cut]))
+    total = sum(float(p[0].t[-1] - p[0].t[0]) for p in pieces)
+    if total <= duration:
+        return pieces
+    keep = max(1, int(len(pieces) * duration / total))
+    return [pieces[i] for i in np.linspace(0, len(pieces) - 1, keep).round().astype(int)]
+
+
+def _inflation(residuals: Sequence[FloatArray]) -> float:
+    """
+    Variance inflation (1 + ρ)/(1 - ρ) of serially correlated residuals (lag-1 correlation ρ).
+
+    Simulated-velocity residuals are far from independent; without this factor their
+    standard errors would be several times too small.
+    """
+    products = sum(float(np.sum(r[1:] * r[:-1])) for r in residuals)
+    squares = sum(float(np.sum(r * r)) for r in residuals)
+    rho = min(max(products / squares, 0.0), 0.99) if squares > 0.0 else 0.0
+    return (1.0 + rho) / (1.0 - rho)
+
+
 def _refine(problem: _Problem, records: Sequence[Record], inputs: Sequence[FloatArray],
-            measured: Sequence[FloatArray], stage: _Stage, max_step: float) -> None:
+            measured: Sequence[FloatArray], stage: _Stage, max_step: float,
+            duration: float) -> None:
     """Least squares on the simulated wheel-speed error, from the current values."""
     params = problem.base.params
+    pieces = _segments(records, inputs, measured, duration)
     scale = np.array([abs(stage.values[n]) or abs(_value(params, n)) or 1.0
                       for n in stage.free])
     lower = np.array([_lower_bound(params, n) for n in stage.free]) / scale
     lower = np.where(lower > 0.0, lower + 1e-9, lower)
     start = np.maximum(np.array([stage.values[n] for n in stage.free]) / scale, lower + 1e-6)
 
-    def residual(z: FloatArray) -> FloatArray:
+    def errors(z: FloatArray) -> list[FloatArray]:
         values = {**stage.values, **dict(zip(stage.free, (z * scale).tolist()))}
         model = type(problem.base)(_replaced(params, values))
-        return np.concatenate([(simulate_record(model, r, u, max_step) - m).ravel()
-                               for r, u, m in zip(records, inputs, measured)])
+        return [simulate_record(model, r, u, max_step) - m for r, u, m in pieces]
 
-    result = optimize.least_squares(residual, start, bounds=(lower, np.inf), diff_step=1e-5,
-                                    x_scale=1.0, max_nfev=30 * (len(start) + 1))
+    result = optimize.least_squares(lambda z: np.concatenate([e.ravel() for e in errors(z)]),
+                                    start, bounds=(lower, np.inf), diff_step=1e-5,
+                                    max_nfev=30 * (len(start) + 1))
     stage.values.update(dict(zip(stage.free, (result.x * scale).tolist())))
     dof = max(result.fun.size - len(start), 1)
-    variance = 2.0 * float(result.cost) / dof
+    final = errors(result.x)
+    variance = 2.0 * float(result.cost) / dof * _inflation(
+        [e[:, i] for e in final for i in range(e.shape[1])])
     covariance = variance * np.linalg.pinv(result.jac.T @ result.jac)
     stage.covariance = covariance * np.outer(scale, scale)
     if not result.success:
@@ -782,8 +824,8 @@ def _refine(problem: _Problem, records: Sequence[Record], inputs: Sequence[Float
 # --- the public fits ------------------------------------------------------------------------
 def fit(base_model: Model[Any], records: Sequence[Record],
         fit: Sequence[str] = ('mass', 'inertia', 'viscous_friction', 'coulomb_friction'),
-        window: float = 0.25, refine: bool | None = None, measurement: str = 'wheel_speeds',
-        max_step: float = 0.01) -> Fit:
+        window: float = 0.25, refine: bool = True, measurement: str = 'wheel_speeds',
+        max_step: float = 0.01, refine_duration: float = 60.0) -> Fit:
     """
     Identify the ``fit`` parameters of a ``diff_drive`` from ``records``.
 
@@ -804,15 +846,15 @@ def fit(base_model: Model[Any], records: Sequence[Record],
     if (MOTOR_PAIR[0] in free) != (MOTOR_PAIR[1] in free):
         raise ValueError(f'fit = {list(fit)!r}: {MOTOR_PAIR[0]} and {MOTOR_PAIR[1]} are fitted '
                          'together (the data determine K/R and K²/R)')
-    nonlinear = MOTOR_PAIR[0] in free
-    return _identify(_DiffDriveProblem(base_model), records, free,
-                     nonlinear if refine is None else refine, window, measurement, max_step)
+    return _identify(_DiffDriveProblem(base_model), records, free, refine, window, measurement,
+                     max_step, refine_duration)
 
 
 def fit_first_order(base_model: Model[Any], records: Sequence[Record],
                     fit: Sequence[str] = FIRST_ORDER_PARAMETERS, inputs: str = 'commands',
                     window: float = 0.25, refine: bool = True,
-                    measurement: str = 'wheel_speeds', max_step: float = 0.002) -> Fit:
+                    measurement: str = 'wheel_speeds', max_step: float = 0.005,
+                    refine_duration: float = 60.0) -> Fit:
     """
     Identify time constant and gain per axis of a ``first_order`` model from step responses.
 
@@ -829,7 +871,7 @@ def fit_first_order(base_model: Model[Any], records: Sequence[Record],
         raise ValueError(f'inputs = {inputs!r}: must be one of {", ".join(FIRST_ORDER_INPUTS)}')
     free = _check_names(fit, FIRST_ORDER_PARAMETERS, 'first_order')
     return _identify(_FirstOrderProblem(base_model, inputs), records, free, refine, window,
-                     measurement, max_step)
+                     measurement, max_step, refine_duration)
 
 
 def _check_names(names: Sequence[str], valid: Sequence[str], what: str) -> list[str]:
@@ -843,7 +885,8 @@ def _check_names(names: Sequence[str], valid: Sequence[str], what: str) -> list[
 
 
 def _identify(problem: _Problem, records: Sequence[Record], free: list[str], refine: bool,
-              window: float, measurement: str, max_step: float) -> Fit:
+              window: float, measurement: str, max_step: float, refine_duration: float
+              ) -> Fit:
     if not records:
         raise ValueError('records: need at least one record')
     if not (window > 0.0 and math.isfinite(window)):
@@ -867,7 +910,8 @@ def _identify(problem: _Problem, records: Sequence[Record], free: list[str], ref
         stage.values = {**stage.values, **_base_values(base, list(reasons))}
     refined = refine and bool(stage.free)
     if refined:
-        _refine(problem, records, inputs, [d.wheels for d in data], stage, max_step)
+        _refine(problem, records, inputs, [d.wheels for d in data], stage, max_step,
+                refine_duration)
     return _report(problem, records, data, stage, free, refined, max_step)
 
 
