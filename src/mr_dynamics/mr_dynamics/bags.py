@@ -258,6 +258,15 @@ def _dump_qos(profiles: Sequence[Qos]) -> list[dict[str, Any]]:
     return [dict(p) for p in dump_qos_v9(list(profiles))]
 
 
+def topic_types(path: str | os.PathLike[str]) -> dict[str, str]:
+    """Return the topics of a bag and their message types; BagError if it cannot be opened."""
+    try:
+        with Reader(Path(path)) as reader:
+            return {c.topic: c.msgtype for c in reader.connections}
+    except (OSError, ValueError, ReaderError) as err:
+        raise BagError(f'{path}: cannot read the bag: {err}') from None
+
+
 def read_messages(path: str | os.PathLike[str], topics: Iterable[str] | None = None,
                   store: Typestore | None = None) -> Iterator[tuple[str, int, Any]]:
     """

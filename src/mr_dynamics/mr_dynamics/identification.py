@@ -699,14 +699,18 @@ def _unidentifiable(problem: _Problem, measured: Sequence[_Data], simulated: Seq
                                       f'{simulated_norm / measured_norm:.0%} of it)')
     coefficient_reasons.update(_collinear(names, [weights * cols_s[n] for n in names],
                                           coefficient_reasons))
-    reasons = _physical_reasons(problem, stage.free, coefficient_reasons)
-    if not reasons:
-        for i, n in enumerate(stage.free):
-            scale = max(abs(stage.values[n]), abs(_value(problem.base.params, n)))
-            error = math.sqrt(max(float(stage.covariance[i, i]), 0.0))
-            if scale > 0.0 and error > UNDETERMINED_RELATIVE_ERROR * scale:
-                reasons[n] = (f'undetermined by the data: standard error {error:.3g} against '
-                              f'a value of {stage.values[n]:.3g}')
+    return _physical_reasons(problem, stage.free, coefficient_reasons)
+
+
+def _undetermined(base: Model[Any], stage: _Stage) -> dict[str, str]:
+    """Free parameters whose standard error is too large a part of their value."""
+    reasons = {}
+    for i, n in enumerate(stage.free):
+        scale = max(abs(stage.values[n]), abs(_value(base.params, n)))
+        error = math.sqrt(max(float(stage.covariance[i, i]), 0.0))
+        if scale > 0.0 and error > UNDETERMINED_RELATIVE_ERROR * scale:
+            reasons[n] = (f'undetermined by the data: standard error {error:.3g} against a '
+                          f'value of {stage.values[n]:.3g}')
     return reasons
 
 
@@ -809,6 +813,7 @@ def _refine(problem: _Problem, records: Sequence[Record], inputs: Sequence[Float
 
     result = optimize.least_squares(lambda z: np.concatenate([e.ravel() for e in errors(z)]),
                                     start, bounds=(lower, np.inf), diff_step=1e-5,
+                                    ftol=1e-6, xtol=1e-6, gtol=1e-6,
                                     max_nfev=30 * (len(start) + 1))
     stage.values.update(dict(zip(stage.free, (result.x * scale).tolist())))
     dof = max(result.fun.size - len(start), 1)
@@ -897,6 +902,7 @@ def _identify(problem: _Problem, records: Sequence[Record], free: list[str], ref
     data = [_prepare(base, r, problem.inputs, measurement, window) for r in records]
     inputs = [d.u for d in data]
     stage = _Stage(list(free), _base_values(base, free), np.zeros((0, 0)))
+    refined = False
     while stage.free:
         _linear(problem, data, stage)
         trial = _trial_model(problem, stage.values)
@@ -904,14 +910,16 @@ def _identify(problem: _Problem, records: Sequence[Record], free: list[str], ref
                      for d, r in zip(data, records)]
         reasons = _unidentifiable(problem, data, simulated, stage)
         if not reasons:
-            break
+            refined = refine
+            if refine:
+                _refine(problem, records, inputs, [d.wheels for d in data], stage, max_step,
+                        refine_duration)
+            reasons = _undetermined(base, stage)
+            if not reasons:
+                break
         stage.reasons.update(reasons)
         stage.free = [n for n in stage.free if n not in reasons]
         stage.values = {**stage.values, **_base_values(base, list(reasons))}
-    refined = refine and bool(stage.free)
-    if refined:
-        _refine(problem, records, inputs, [d.wheels for d in data], stage, max_step,
-                refine_duration)
     return _report(problem, records, data, stage, free, refined, max_step)
 
 

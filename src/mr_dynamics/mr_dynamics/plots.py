@@ -26,7 +26,6 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 import numpy as np
-from rosbags.rosbag2 import Reader, ReaderError
 
 from . import bags
 
@@ -139,15 +138,6 @@ EXTRACTORS: dict[str, Callable[[Any], Sample]] = {
 }
 
 
-def bag_topics(path: str | os.PathLike[str]) -> dict[str, str]:
-    """Topic -> message type of every topic in the bag; BagError names the path."""
-    try:
-        with Reader(Path(path)) as reader:
-            return {c.topic: c.msgtype for c in reader.connections}
-    except (OSError, ValueError, ReaderError) as err:
-        raise bags.BagError(f'{path}: cannot read the bag: {err}') from None
-
-
 def normalise_namespace(namespace: str) -> str:
     """``robot1``, ``/robot1/`` -> ``/robot1``; empty -> ``/``."""
     return '/' + namespace.strip().strip('/')
@@ -212,7 +202,7 @@ def _receive_offset_ns(samples: Iterable[list[Received]]) -> int:
 
 def load_run(path: str | os.PathLike[str], namespace: str | None = None) -> Run:
     """Read one robot's topics from the bag at ``path`` (BagError or PlotError, one line)."""
-    topics = bag_topics(path)
+    topics = bags.topic_types(path)
     chosen = choose_namespace(topics, namespace, str(path))
     wanted = {topic_in(chosen, suffix): suffix for suffix, types in TOPICS.items()
               if topics.get(topic_in(chosen, suffix)) in types}

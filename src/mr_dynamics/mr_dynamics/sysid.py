@@ -13,10 +13,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any
+import os
+from typing import Any, Sequence
 
 import numpy as np
 
+from . import bags
+from .identification import Record
 from .models.base import FloatArray, Model
 
 DEFAULT_RAMP = {'dc_motor': 1.0, 'torque': 0.5}  # [V/s], [N·m/s], as SysId's defaults
@@ -110,3 +113,99 @@ class SafetyLimits:
             return f'turn rate {abs(turn_rate):.2f} rad/s > max_turn_rate ' \
                    f'{self.max_turn_rate:g} rad/s'
         return ''
+
+
+#: Where a bag's wheel inputs come from, in order of preference: what the simulator applied,
+#: then what was commanded (a real robot's bag).
+INPUT_TOPICS = ('applied_commands', 'wheel_commands')
+
+
+def _seconds(stamp: Any) -> float:
+    return float(stamp.sec) + 1e-9 * float(stamp.nanosec)
+
+
+def _by_suffix(topics: dict[str, str], suffix: str, msgtype: str, namespace: str) -> str | None:
+    name = f'{namespace.rstrip("/")}/{suffix}'
+    return name if topics.get(name) == msgtype else None
+
+
+def record_from_bag(path: str | os.PathLike[str], model: Model[Any], joints: Sequence[str],
+                    namespace: str = '', twist_topic: str = 'odom',
+                    name: str = '') -> Record:
+    """
+    Read one identification :class:`~mr_dynamics.identification.Record` from a bag.
+
+    Samples are the ``joint_states`` messages (header stamps, wheel velocities by joint name);
+    the inputs are the wheel commands (``applied_commands``, else ``wheel_commands``) averaged
+    over each sample interval, so that their integral is kept exactly; the body twist comes
+    from ``twist_topic`` (``odom``, or ``ground_truth`` when asked) at the nearest earlier
+    stamp. Raises ValueError naming the bag and what is missing.
+    """
+    topics = bags.topic_types(path)
+    ns = namespace.rstrip('/')
+    joint_topic = _by_suffix(topics, 'joint_states', 'sensor_msgs/msg/JointState', ns)
+    command_topic = next((t for t in (_by_suffix(topics, s, 'mr_dynamics_msgs/msg/WheelCommand',
+                                                 ns) for s in INPUT_TOPICS) if t), None)
+    if joint_topic is None or command_topic is None:
+        raise ValueError(f'{path}: needs {ns}/joint_states and {ns}/applied_commands or '
+                         f'{ns}/wheel_commands; it has {", ".join(sorted(topics)) or "none"}')
+    twist = _by_suffix(topics, twist_topic, 'nav_msgs/msg/Odometry', ns)
+    wanted = [joint_topic, command_topic] + ([twist] if twist else [])
+    samples: list[tuple[float, list[float]]] = []
+    commands: list[tuple[float, list[float]]] = []
+    twists: list[tuple[float, float, float]] = []
+    order = list(joints)
+    for topic, _, msg in bags.read_messages(path, wanted):
+        if topic == joint_topic:
+            index = {n: i for i, n in enumerate(msg.name)}
+            if all(j in index for j in order) and len(msg.velocity) == len(msg.name):
+                samples.append((_seconds(msg.header.stamp),
+                                [float(msg.velocity[index[j]]) for j in order]))
+        elif topic == command_topic:
+            commands.append((_seconds(msg.header.stamp), _command_values(msg, order)))
+        else:
+            t = msg.twist.twist
+            twists.append((_seconds(msg.header.stamp), float(t.linear.x), float(t.angular.z)))
+    if len(samples) < 3 or not commands:
+        raise ValueError(f'{path}: {len(samples)} joint_states samples with the joints '
+                         f'{", ".join(order)} and {len(commands)} wheel commands: too few')
+    t = np.array([s[0] for s in samples])
+    u = interval_means(t, commands, len(model.input_names))
+    measured_twist = None
+    if twists:
+        times = np.array([s[0] for s in twists])
+        index = np.clip(np.searchsorted(times, t, side='right') - 1, 0, len(twists) - 1)
+        measured_twist = np.array([twists[i][1:] for i in index])
+    return Record(t=t, u=u, wheel_speeds=np.array([s[1] for s in samples]),
+                  twist=measured_twist, name=name or os.path.basename(os.fspath(path)))
+
+
+def _command_values(msg: Any, order: list[str]) -> list[float]:
+    """A WheelCommand's values in joint order (all of them when it names no joints)."""
+    if not msg.joint_names:
+        return [float(v) for v in msg.values]
+    by_name = dict(zip(msg.joint_names, msg.values))
+    return [float(by_name[j]) for j in order]
+
+
+def interval_means(t: FloatArray, commands: Sequence[tuple[float, Sequence[float]]],
+                   inputs: int) -> FloatArray:
+    """
+    Mean of a held (zero-order hold) command over each sample interval [t_k, t_k+1).
+
+    ``commands`` are (time [s], values) in time order; zero before the first. The last row
+    holds the command in force at the last sample.
+    """
+    times = np.array([c[0] for c in commands])
+    held = np.array([c[1] for c in commands], dtype=float).reshape(len(commands), inputs)
+    # done[j]: the integral of the held command from times[0] to times[j]
+    done = np.vstack([np.zeros(inputs),
+                      np.cumsum(np.diff(times)[:, None] * held[:-1], axis=0)])
+    k = np.searchsorted(times, t, side='right')  # commands at or before each sample time
+    j = np.maximum(k - 1, 0)
+    started = (k > 0)[:, None]
+    integral = np.where(started, done[j] + (t - times[j])[:, None] * held[j], 0.0)
+    means = np.empty((t.size, inputs))
+    means[:-1] = np.diff(integral, axis=0) / np.diff(t)[:, None]
+    means[-1] = np.where(started[-1], held[j[-1]], 0.0)
+    return means
