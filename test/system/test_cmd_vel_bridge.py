@@ -56,8 +56,23 @@ class Loop:
         else:
             self.cmd.publish(twist)
 
+    def wait_for_the_bridge(self, command):
+        """Publish ``command`` at 20 Hz until the bridge answers with a new wheel command."""
+        begun = self.sim_time()
+        deadline = time.monotonic() + 20.0
+        while not (self.wheels.last and seconds(self.wheels.last.header.stamp) >= begun):
+            assert time.monotonic() < deadline, 'the bridge never sent a wheel command'
+            self.publish(*command)
+            spin_for(self.node, 0.05)
+
     def drive(self, duration, command):
-        """Publish command(t) at 20 Hz for ``duration`` s of sim time; (t, vx, wz) samples."""
+        """
+        Publish command(t) at 20 Hz for ``duration`` s of sim time; (t, vx, wz) samples.
+
+        Timed from the bridge's first answer: a bridge that discovers /clock late, on a loaded
+        machine, does not shorten the drive.
+        """
+        self.wait_for_the_bridge(command(0.0))
         start, first = self.sim_time(), len(self.states.messages)
         next_pub = 0.0
         self.start = start
@@ -99,8 +114,8 @@ def test_diff_drive_steps_limits_and_timeout(launch, test_node):
         last = loop.states.last
         return abs(last.twist.linear.x) < 2e-3 and abs(last.twist.angular.z) < 2e-3
     spin_until(test_node, at_rest, 10.0)
-    def silent():  # the last wheel command is 0.3 s (sim time) old
-        return loop.sim_time() - seconds(loop.wheels.messages[-1].header.stamp) > 0.3
+    def silent():  # the last wheel command is 1 s (sim time) old: not a bridge held up a moment
+        return loop.sim_time() - seconds(loop.wheels.messages[-1].header.stamp) > 1.0
     spin_until(test_node, silent, 10.0)
     count = len(loop.wheels.messages)
     later = loop.sim_time()

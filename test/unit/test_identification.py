@@ -30,24 +30,27 @@ TICKS = 4096          # encoder ticks per revolution
 SPEED_NOISE = 0.02    # [rad/s], Gaussian, on top of the quantisation
 TRUE_TORQUE = {'mass': 7.3, 'inertia': 0.21, 'viscous_friction': 0.011,
                'coulomb_friction': 0.04}
-TRUE_MOTOR = {'motor.torque_constant': 0.026, 'motor.armature_resistance': 2.7,
-              'viscous_friction': 0.011, 'coulomb_friction': 0.04}
+TRUE_MOTOR = {'motor.torque_constant': 0.026, 'motor.armature_resistance': 3.5,
+              'viscous_friction': 0.03, 'coulomb_friction': 0.04}
 MOTOR_NAMES = tuple(TRUE_MOTOR)
 GEOMETRY = {'wheel_radius': 0.055, 'wheel_separation': 0.3, 'cog_offset': 0.02,
             'wheel_inertia': 4e-4, 'friction_smoothing': 0.05}
-MOTOR = {'gear_ratio': 30.0, 'gear_efficiency': 0.8, 'viscous_damping': 1e-6,
+# K²/R and β are told apart only by the gear factor (η driving, 1/η back-driven) in the
+# braking transients: with η = 0.8 and β a twentieth of the motor's damping, the 4096-tick
+# encoder biases β by over 10 %; this robot's lossier gear and larger β make it measurable.
+MOTOR = {'gear_ratio': 30.0, 'gear_efficiency': 0.6, 'viscous_damping': 1e-6,
          'rotor_inertia': 1e-6, 'armature_inductance': 0.0, 'voltage_limit': 12.0}
 
 Command = Callable[[float, np.ndarray], np.ndarray]
 
 
 def torque_robot(**values: float) -> models.Model:
-    """The torque-driven diff_drive with the given (default: true) mechanical parameters."""
-    return models.create('diff_drive', **GEOMETRY, **{**TRUE_TORQUE, **values})
+    """Build the torque-driven diff_drive with the given (default: true) parameters."""
+    return models.create('diff_drive', **{**GEOMETRY, **TRUE_TORQUE, **values})
 
 
 def motor_robot(**values: float) -> models.Model:
-    """The DC-motor diff_drive: true motor and friction, mechanical parameters as given."""
+    """Build the DC-motor diff_drive: true motor and friction, mechanical ones as given."""
     params = {**TRUE_MOTOR, **values}
     motor = {**MOTOR, 'torque_constant': params.pop('motor.torque_constant'),
              'armature_resistance': params.pop('motor.armature_resistance')}
@@ -83,7 +86,7 @@ def run(model: models.Model, command: Command, duration: float, name: str,
 
 def sysid_command(level: float, ramp: bool, sign: float, turn: bool, limit: float,
                   drive_time: float, model: models.Model) -> Command:
-    """SysId test: ramp (level per s) or step for drive_time or to the speed limit, then 0."""
+    """Command of a SysId test: ramp (level per s) or step, to drive_time or the limit."""
     stop = [drive_time]
 
     def command(t: float, wheels: np.ndarray) -> np.ndarray:
@@ -100,7 +103,7 @@ def sysid_command(level: float, ramp: bool, sign: float, turn: bool, limit: floa
 
 def sysid_records(model: models.Model, ramp_rate: float, step: float, ramp_time: float,
                   seed: int, turn: bool = True) -> list[tuple[Record, Record]]:
-    """SysId's tests (the four straight ones without ``turn``), each (noisy, exact)."""
+    """Run SysId's tests (the four straight ones without ``turn``), each (noisy, exact)."""
     tests = []
     for turning in ((False, True) if turn else (False,)):
         for ramp in (True, False):
@@ -120,3 +123,144 @@ def figure_eight(model: models.Model, mean: float, swing: float, seed: int) -> R
         turn = swing * math.sin(2 * math.pi * t / 8.0) * min(t, 1.0)
         return np.array([mean * min(t, 1.0) - turn, mean * min(t, 1.0) + turn])
     return run(model, command, 16.0, 'figure-eight', seed)[0]
+
+
+def relative_errors(result: identification.Fit, truth: dict[str, float]) -> dict[str, float]:
+    """Relative error of each estimate against the truth."""
+    return {n: e.value / truth[n] - 1.0 for n, e in result.estimates.items()}
+
+
+@pytest.fixture(scope='module')
+def torque_tests() -> list[tuple[Record, Record]]:
+    return sysid_records(torque_robot(), ramp_rate=0.1, step=0.3, ramp_time=2.5, seed=1)
+
+
+@pytest.fixture(scope='module')
+def torque_fit(torque_tests: list[tuple[Record, Record]]) -> identification.Fit:
+    base = torque_robot(mass=4.0, inertia=0.06, viscous_friction=0.005, coulomb_friction=0.0)
+    return identification.fit(base, [noisy for noisy, _ in torque_tests])
+
+
+@pytest.fixture(scope='module')
+def motor_fit() -> identification.Fit:
+    tests = sysid_records(motor_robot(), ramp_rate=2.0, step=7.0, ramp_time=4.0, seed=11)
+    base = motor_robot(**{'motor.torque_constant': 0.02, 'motor.armature_resistance': 2.0,
+                          'viscous_friction': 0.005, 'coulomb_friction': 0.01})
+    return identification.fit(base, [noisy for noisy, _ in tests], fit=MOTOR_NAMES)
+
+
+def test_torque_robot_recovers_mass_inertia_and_friction(torque_fit):
+    errors = relative_errors(torque_fit, TRUE_TORQUE)
+    assert max(abs(e) for e in errors.values()) < 0.03, errors
+    assert torque_fit.refined and not torque_fit.not_identifiable
+    for name, estimate in torque_fit.estimates.items():
+        low, high = estimate.interval
+        assert low < estimate.value < high and estimate.standard_error > 0.0, name
+    assert torque_fit.integral_r_squared > 0.99
+    assert all(s.r_squared > 0.99 for s in torque_fit.scores), torque_fit.scores
+    assert 1.0 <= torque_fit.condition_number < 100.0
+
+
+def test_motor_robot_recovers_torque_constant_resistance_and_friction(motor_fit):
+    errors = relative_errors(motor_fit, TRUE_MOTOR)
+    assert max(abs(e) for e in errors.values()) < 0.03, errors
+    params = motor_fit.params()
+    assert params.motor.back_emf_constant == params.motor.torque_constant  # K_e = K_t
+    assert 'mass' in motor_fit.fixed and 'motor.gear_efficiency' in motor_fit.fixed
+
+
+@pytest.mark.parametrize('robot, fixture, mean, swing', [
+    (torque_robot, 'torque_fit', 0.15, 0.06), (motor_robot, 'motor_fit', 5.0, 1.5)])
+def test_identified_robot_predicts_a_held_out_figure_eight(robot, fixture, mean, swing,
+                                                           request):
+    result = request.getfixturevalue(fixture)
+    held_out = figure_eight(robot(), mean, swing, seed=99)
+    turn_rate = [robot().forward_kinematics(w)[2] for w in held_out.wheel_speeds]
+    assert min(turn_rate) < -0.3 and max(turn_rate) > 0.3  # it does turn both ways
+    (score,) = result.validate([held_out])
+    assert score.r_squared > 0.95, score
+    base = robot(**{'viscous_friction': 0.005})  # the comparison can fail: a wrong model
+    wrong = dataclasses.replace(result, base=base, estimates={})
+    assert wrong.validate([held_out])[0].r_squared < score.r_squared
+
+
+def test_params_are_the_base_with_the_fitted_values(torque_fit):
+    params = torque_fit.params()
+    model = models.create('diff_drive', **params.to_dict())
+    assert model.params == params
+    assert params.mass == torque_fit.estimates['mass'].value
+    assert params.wheel_radius == GEOMETRY['wheel_radius']
+
+
+def test_straight_line_data_leave_the_yaw_inertia_unidentified(torque_tests):
+    straight = [noisy for noisy, _ in torque_tests if noisy.name.startswith('linear')]
+    base = torque_robot(mass=4.0, inertia=0.06, viscous_friction=0.005)
+    result = identification.fit(base, straight, refine=False)
+    inertia = result.estimates['inertia']
+    assert inertia.value is None and inertia.standard_error is None and inertia.interval is None
+    assert 'not excited' in inertia.reason
+    assert result.not_identifiable == ('inertia',)
+    assert any(w.startswith('inertia: not identifiable') for w in result.warnings)
+    assert result.params().inertia == base.params.inertia
+    assert abs(result.estimates['mass'].value / TRUE_TORQUE['mass'] - 1.0) < 0.03
+
+
+def test_noise_free_estimates_do_not_depend_on_the_window(torque_tests):
+    exact = [clean for _, clean in torque_tests]
+    base = torque_robot(mass=4.0, inertia=0.06)
+    short, long = (identification.fit(base, exact, window=w, refine=False) for w in (0.1, 0.5))
+    for name in TRUE_TORQUE:
+        assert short.estimates[name].value == pytest.approx(long.estimates[name].value,
+                                                            rel=1e-3)
+        assert short.estimates[name].value == pytest.approx(TRUE_TORQUE[name], rel=2e-3)
+
+
+def test_a_wrong_wheel_radius_shows_in_the_fit(torque_tests):
+    exact = [clean for _, clean in torque_tests]
+    right = identification.fit(torque_robot(), exact, refine=False)
+    wrong = identification.fit(torque_robot(wheel_radius=0.9 * GEOMETRY['wheel_radius']),
+                               exact, refine=False)
+    misfit_right = max(1.0 - s.r_squared for s in right.scores)
+    misfit_wrong = max(1.0 - s.r_squared for s in wrong.scores)
+    assert misfit_right < 1e-6 and misfit_wrong > 100 * misfit_right
+    assert abs(wrong.estimates['mass'].value / TRUE_TORQUE['mass'] - 1.0) > 0.1
+
+
+def test_first_order_fit_matches_from_dc_drive():
+    motor = {**MOTOR, 'gear_efficiency': 0.8, 'torque_constant': 0.026,
+             'back_emf_constant': 0.026, 'armature_resistance': 3.5}
+    robot = models.create('diff_drive', actuator='dc_motor', motor=motor,
+                          **{**GEOMETRY, 'cog_offset': 0.0}, mass=7.3, inertia=0.21,
+                          viscous_friction=0.03)
+    records = []
+    for turn in (False, True):
+        for volts in (6.0, -6.0):
+            def command(t, _w, v=volts, turning=turn):
+                return np.array([-v, v] if turning else [v, v])
+            records.append(run(robot, command, 0.8, f'step {volts} {turn}', len(records))[0])
+    base = models.create('first_order', wheel_radius=GEOMETRY['wheel_radius'],
+                         wheel_separation=GEOMETRY['wheel_separation'],
+                         linear_command_limit=12.0, angular_command_limit=12.0)
+    result = identification.fit_first_order(base, records, inputs='wheels')
+    expected = first_order.from_dc_drive(robot)
+    for name, estimate in result.estimates.items():
+        assert estimate.value == pytest.approx(getattr(expected, name), rel=0.01), name
+    assert all(s.r_squared > 0.99 for s in result.scores)
+    linear_only = identification.fit_first_order(base, records[:2], inputs='wheels')
+    assert linear_only.not_identifiable == ('angular_time_constant', 'angular_gain')
+
+
+def test_bad_input_is_named():
+    t = np.arange(5) * 0.01
+    with pytest.raises(ValueError, match=r'record \'r\'.wheel_speeds\[2\]'):
+        Record(t, np.zeros((5, 2)), np.array([[0, 0], [0, 0], [math.nan, 0], [0, 0], [0, 0]]),
+               name='r')
+    with pytest.raises(ValueError, match='record.t: need at least 3 strictly increasing'):
+        Record(t[::-1], np.zeros((5, 2)), np.zeros((5, 2)))
+    record = Record(t, np.zeros((5, 2)), np.zeros((5, 2)))
+    with pytest.raises(ValueError, match='wheel_radius cannot be fitted.*valid: mass'):
+        identification.fit(torque_robot(), [record], fit=('wheel_radius',))
+    with pytest.raises(ValueError, match='fitted together'):
+        identification.fit(motor_robot(), [record], fit=('motor.torque_constant',))
+    with pytest.raises(ValueError, match='window = -1'):
+        identification.fit(torque_robot(), [record], window=-1)

@@ -21,8 +21,11 @@ is τ_i = k_i N (K_t/R_a) V_i - k_i N² (K_t K_e/R_a) ω_i - N² b_m ω_i, k_i =
 drives the wheel and 1/η while the wheel back-drives it: linear in K/R and K²/R (K = K_t = K_e
 is fitted, the gear, efficiency, rotor damping and mechanical parameters are given). The
 gear factor depends on the sign of the current, so the linear solve is repeated with each new
-K, then refined by ``scipy.optimize.least_squares`` on the simulated wheel-speed error. With
-η = 1, or without back-driven samples (coast-downs), K²/R cannot be told from β.
+K. Every fit is then refined by ``scipy.optimize.least_squares`` on the simulated wheel-speed
+error (output error, unbiased by measurement noise); its standard errors are inflated for the
+residuals' serial correlation. With η = 1, or without back-driven samples (braking), K²/R
+cannot be told from β; even with them β is weakly determined when it is small against the
+motor's N² K²/R.
 
 :func:`fit_first_order` fits the ``first_order`` model per axis from step responses (§8.6):
 τ Δy + ∫y = K ∫u, refined on the simulated wheel speeds.
@@ -42,7 +45,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 import numpy.typing as npt
-from scipy import optimize, stats
+from scipy import optimize, stats  # type: ignore[import-untyped]
 
 from . import integrators
 from .friction import GRAVITY
@@ -189,15 +192,15 @@ class Fit:
         return tuple(n for n, e in self.estimates.items() if not e.identified)
 
     def values(self) -> dict[str, float]:
-        """Identified values by name (parameters not identified are left out)."""
+        """Return the identified values by name (parameters not identified are left out)."""
         return {n: e.value for n, e in self.estimates.items() if e.value is not None}
 
     def params(self) -> ParamsBase:
-        """Base parameters with the identified values replaced (valid, ready to save)."""
+        """Return the base parameters with the identified values (valid, ready to save)."""
         return _replaced(self.base.params, self.values())
 
     def model(self) -> Model[Any]:
-        """The identified model."""
+        """Build the identified model."""
         return type(self.base)(self.params())
 
     def predict(self, record: Record) -> FloatArray:
@@ -207,7 +210,7 @@ class Fit:
 
     def validate(self, records: Sequence[Record],
                  measurement: str = 'wheel_speeds') -> tuple[RecordScore, ...]:
-        """Simulated wheel-speed r² and RMSE of the identified model on held-out ``records``."""
+        """Score the identified model on held-out ``records``: simulated wheel speeds."""
         model = self.model()
         return tuple(_score(model, r, _model_inputs(self.base, r, self.inputs),
                             _measured_wheels(self.base, r, measurement)) for r in records)
@@ -215,7 +218,7 @@ class Fit:
 
 # --- parameter bookkeeping ----------------------------------------------------------------
 def _field(params: ParamsBase, name: str) -> tuple[ParamsBase, dataclasses.Field[Any]]:
-    """The (possibly nested) parameter object holding ``name`` and its field."""
+    """Return the (possibly nested) parameter object holding ``name`` and its field."""
     owner: ParamsBase = params
     *path, leaf = name.split('.')
     for part in path:
@@ -276,7 +279,7 @@ class _Data:
     ends: IntArray         # last sample of each window
 
     def with_wheels(self, model: Model[Any], wheels: FloatArray) -> _Data:
-        """The same record with other wheel speeds (a simulation's)."""
+        """Return the same record with other wheel speeds (a simulation's)."""
         v, w = _body_velocities(model, wheels)
         return dataclasses.replace(self, wheels=wheels, v=v, w=w)
 
@@ -304,7 +307,7 @@ class _Data:
 
 
 def _kinematics_matrix(model: Model[Any]) -> FloatArray:
-    """The model's forward kinematics (linear) as a matrix: (v, ω) = M · wheel speeds."""
+    """Return the model's (linear) forward kinematics as M: (v, ω) = M · wheel speeds."""
     columns = [model.forward_kinematics(e) for e in np.eye(2)]
     return np.array([[c[0] for c in columns], [c[2] for c in columns]])
 
@@ -321,7 +324,7 @@ def _measured_wheels(model: Model[Any], record: Record, measurement: str) -> Flo
                          f'{", ".join(MEASUREMENTS)}')
     if measurement == 'twist':
         if record.twist is None:
-            raise ValueError(f'measurement = \'twist\': record {record.name!r} has no twist')
+            raise ValueError(f"measurement = 'twist': record {record.name!r} has no twist")
         return np.asarray(record.twist @ np.linalg.inv(_kinematics_matrix(model)).T)
     if record.wheel_speeds.shape[1] != 2:
         raise ValueError(f'record {record.name!r}.wheel_speeds: '
@@ -332,7 +335,7 @@ def _measured_wheels(model: Model[Any], record: Record, measurement: str) -> Flo
 
 def _model_inputs(model: Model[Any], record: Record, inputs: str) -> FloatArray:
     """
-    The record's inputs as ``model`` takes them, clipped at its limits.
+    Return the record's inputs as ``model`` takes them, clipped at its limits.
 
     ``inputs='wheels'`` on a ``first_order`` model maps wheel inputs (left, right) to the
     commands ((u_r + u_l)/2, (u_r - u_l)/2) of :func:`models.first_order.from_dc_drive`.
@@ -414,7 +417,7 @@ class _Problem:
         self.base = base
 
     def coefficient_names(self, free: Sequence[str]) -> list[str]:
-        """The linear coefficients that carry the free parameters."""
+        """Name the linear coefficients that carry the free parameters."""
         return list(free)
 
     def coefficients(self, values: Mapping[str, float]) -> dict[str, float]:
@@ -423,7 +426,7 @@ class _Problem:
 
     def physical(self, free: Sequence[str], coefficients: Mapping[str, float]
                  ) -> dict[str, float]:
-        """The free physical parameters from their coefficients."""
+        """Recover the free physical parameters from their coefficients."""
         return {n: coefficients[n] for n in free}
 
     def columns(self, data: Sequence[_Data], values: Mapping[str, float]
@@ -432,7 +435,7 @@ class _Problem:
         raise NotImplementedError
 
     def group_weights(self) -> FloatArray:
-        """Initial weight of each row group (their units differ)."""
+        """Return the initial weight of each row group (their units differ)."""
         raise NotImplementedError
 
 
@@ -662,7 +665,7 @@ def _map_jacobian(problem: _Problem, free: Sequence[str], names: Sequence[str],
 
 
 def _trial_model(problem: _Problem, values: Mapping[str, float]) -> Model[Any]:
-    """The base model with the values that are valid (others stay at the base's)."""
+    """Build the base model with the values that are valid (others stay the base's)."""
     params = problem.base.params
     for name, value in values.items():
         try:
@@ -748,7 +751,7 @@ def _physical_reasons(problem: _Problem, free: Sequence[str],
 
 
 def _base_values(base: Model[Any], names: Sequence[str]) -> dict[str, float]:
-    """The base's values of ``names`` and of every parameter the window equations use."""
+    """Return the base's values of ``names`` and of every parameter the equations use."""
     if isinstance(base, FirstOrder):
         every = list(FIRST_ORDER_PARAMETERS)
     elif base.actuator_kind == 'dc_motor':
@@ -838,10 +841,12 @@ def fit(base_model: Model[Any], records: Sequence[Record],
     inertia, cog_offset, smoothing; for DC motors the gear, efficiency and rotor damping).
     ``fit`` names any of :data:`DIFF_DRIVE_PARAMETERS` for the actuator
     (``motor.torque_constant`` and ``motor.armature_resistance`` together; K_e is set to the
-    fitted K_t). ``window`` [s]: length of the integral-form windows. ``refine``: refine on
-    the simulated wheel speeds (default: when the motor constants are fitted, the only
-    parameters that enter nonlinearly). ``measurement``: the records' ``wheel_speeds`` or
-    their ``twist``. ``max_step`` [s]: the longest RK4 step of the simulations.
+    fitted K_t). ``window`` [s]: length of the integral-form windows. ``refine``: refine the
+    linear solution on the simulated wheel speeds (K and R enter nonlinearly, and the Coulomb
+    term of noisy speeds near zero biases the linear solution by several per cent), on at
+    most ``refine_duration`` [s] of the records, cut into 5 s pieces. ``measurement``: the
+    records' ``wheel_speeds`` or their ``twist``. ``max_step`` [s]: the longest RK4 step of
+    the simulations.
     """
     if not isinstance(base_model, DiffDrive):
         raise ValueError(f'fit: base_model is {base_model.kind!r}; fit identifies diff_drive '

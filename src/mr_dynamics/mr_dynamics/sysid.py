@@ -69,7 +69,7 @@ def directions(model: Model[Any]) -> dict[str, tuple[float, ...]]:
 def standard_tests(model: Model[Any], ramp: float | None = None, step: float | None = None,
                    duration: float = 10.0, rotation: bool = True) -> list[Experiment]:
     """
-    The SysId tests for ``model``: quasistatic and dynamic, forward and backward, and turning.
+    List the SysId tests for ``model``: quasistatic and dynamic, forward, backward, turning.
 
     ``ramp`` [input unit/s] and ``step`` [input unit] default to 1 V/s and 7 V for DC motors,
     0.5 N·m/s and half the torque limit for torque-driven wheels.
@@ -181,7 +181,7 @@ def record_from_bag(path: str | os.PathLike[str], model: Model[Any], joints: Seq
 
 
 def _command_values(msg: Any, order: list[str]) -> list[float]:
-    """A WheelCommand's values in joint order (all of them when it names no joints)."""
+    """Return a WheelCommand's values in joint order (all of them when it names no joints)."""
     if not msg.joint_names:
         return [float(v) for v in msg.values]
     by_name = dict(zip(msg.joint_names, msg.values))
