@@ -11,12 +11,12 @@ A robot file holds one ``ros__parameters`` section (under ``/**`` or a node name
 from __future__ import annotations
 
 import os
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 import yaml
 
 from . import models
-from .params import describe, ParamsBase
+from .params import describe, ordered_fields, ParamsBase
 
 
 class ConfigError(ValueError):
@@ -103,3 +103,27 @@ def non_defaults(params: ParamsBase) -> list[str]:
     return [f'{name} = {value:g}{" " + units[name] if units.get(name, "1") != "1" else ""}'
             if isinstance(value, float) else f'{name} = {value}'
             for name, value in given.items() if value != default.get(name)]
+
+
+def robot_file_text(model: models.Model[Any], joints: Sequence[str],
+                    comments: Sequence[str] = ()) -> str:
+    """
+    Render a robot file (the layout :func:`load_robot` reads) with every parameter of ``model``.
+
+    ``joints``: the wheel joint names in the model's wheel order; ``comments``: lines of the
+    comment block at the top. Parameters appear in listing order, nested ones as mappings;
+    floats are written so that they load back exactly.
+    """
+    def ordered(params: ParamsBase) -> dict[str, Any]:
+        values = {f.name: getattr(params, f.name) for f in ordered_fields(type(params))}
+        return {name: ordered(value) if isinstance(value, ParamsBase)
+                else list(value) if isinstance(value, tuple) else value
+                for name, value in values.items()}
+
+    spec = {'kind': model.kind, **ordered(model.params)}
+    document = {'/**': {'ros__parameters': {'model': spec, 'joints': list(joints)}}}
+    header = ''.join(f'# {line}'.rstrip() + '\n' for text in comments
+                     for line in str(text).splitlines() or [''])
+    body = yaml.safe_dump(document, sort_keys=False, allow_unicode=True,
+                          default_flow_style=False, width=99)
+    return header + body

@@ -131,11 +131,14 @@ def _by_suffix(topics: dict[str, str], suffix: str, msgtype: str, namespace: str
 
 def record_from_bag(path: str | os.PathLike[str], model: Model[Any], joints: Sequence[str],
                     namespace: str = '', twist_topic: str = 'odom',
-                    name: str = '') -> Record:
+                    name: str = '', speeds_from: str = 'positions') -> Record:
     """
     Read one identification :class:`~mr_dynamics.identification.Record` from a bag.
 
-    Samples are the ``joint_states`` messages (header stamps, wheel velocities by joint name);
+    Samples are the ``joint_states`` messages (header stamps, by joint name; of several with
+    one stamp, the last). The wheel speeds are the central differences of the wheel positions
+    (``speeds_from='positions'``: encoder counts, with no lag, where a driver's velocity is
+    the backward difference, half a sample late) or the reported ``velocity`` values;
     the inputs are the wheel commands (``applied_commands``, else ``wheel_commands``) averaged
     over each sample interval, so that their integral is kept exactly; the body twist comes
     from ``twist_topic`` (``odom``, or ``ground_truth`` when asked) at the nearest earlier
@@ -151,6 +154,9 @@ def record_from_bag(path: str | os.PathLike[str], model: Model[Any], joints: Seq
                          f'{ns}/wheel_commands; it has {", ".join(sorted(topics)) or "none"}')
     twist = _by_suffix(topics, twist_topic, 'nav_msgs/msg/Odometry', ns)
     wanted = [joint_topic, command_topic] + ([twist] if twist else [])
+    if speeds_from not in ('positions', 'velocities'):
+        raise ValueError(f"speeds_from = {speeds_from!r}: must be 'positions' or 'velocities'")
+    field = 'position' if speeds_from == 'positions' else 'velocity'
     samples: list[tuple[float, list[float]]] = []
     commands: list[tuple[float, list[float]]] = []
     twists: list[tuple[float, float, float]] = []
@@ -158,9 +164,10 @@ def record_from_bag(path: str | os.PathLike[str], model: Model[Any], joints: Seq
     for topic, _, msg in bags.read_messages(path, wanted):
         if topic == joint_topic:
             index = {n: i for i, n in enumerate(msg.name)}
-            if all(j in index for j in order) and len(msg.velocity) == len(msg.name):
+            values = getattr(msg, field)
+            if all(j in index for j in order) and len(values) == len(msg.name):
                 samples.append((_seconds(msg.header.stamp),
-                                [float(msg.velocity[index[j]]) for j in order]))
+                                [float(values[index[j]]) for j in order]))
         elif topic == command_topic:
             commands.append((_seconds(msg.header.stamp), _command_values(msg, order)))
         else:
@@ -168,7 +175,10 @@ def record_from_bag(path: str | os.PathLike[str], model: Model[Any], joints: Seq
             twists.append((_seconds(msg.header.stamp), float(t.linear.x), float(t.angular.z)))
     if len(samples) < 3 or not commands:
         raise ValueError(f'{path}: {len(samples)} joint_states samples with the joints '
-                         f'{", ".join(order)} and {len(commands)} wheel commands: too few')
+                         f'{", ".join(order)} and {field} values, and {len(commands)} wheel '
+                         'commands: too few')
+    samples = sorted(dict(samples).items())  # in time order, one per stamp (the last)
+    commands.sort(key=lambda c: c[0])
     t = np.array([s[0] for s in samples])
     u = interval_means(t, commands, len(model.input_names))
     measured_twist = None
@@ -176,7 +186,9 @@ def record_from_bag(path: str | os.PathLike[str], model: Model[Any], joints: Seq
         times = np.array([s[0] for s in twists])
         index = np.clip(np.searchsorted(times, t, side='right') - 1, 0, len(twists) - 1)
         measured_twist = np.array([twists[i][1:] for i in index])
-    return Record(t=t, u=u, wheel_speeds=np.array([s[1] for s in samples]),
+    values = np.array([s[1] for s in samples])
+    speeds = np.gradient(values, t, axis=0) if field == 'position' else values
+    return Record(t=t, u=u, wheel_speeds=speeds,
                   twist=measured_twist, name=name or os.path.basename(os.fspath(path)))
 
 

@@ -123,10 +123,10 @@ class SysidRun(Node):
 
     def run_one(self, test: sysid.Experiment) -> str:
         """Record one test; return why it ended."""
+        if not self.options.no_reset:
+            self.reset()  # before the recording starts: the bag holds no jump of the state
         recorder = self.start_recorder(test)
         try:
-            if not self.options.no_reset:
-                self.reset()
             assert self.odom is not None
             start = self.odom.pose.pose.position
             x0, y0, t0 = start.x, start.y, self.now()
@@ -152,7 +152,6 @@ class SysidRun(Node):
     def start_recorder(self, test: sysid.Experiment) -> subprocess.Popen[bytes]:
         """Start the recorder on the robot's topics and wait until it subscribed."""
         topics = [self.resolve_topic_name(t) for t in RECORDED]
-        topics += ['/clock'] if self.options.use_sim_time else []
         present = [t for t in topics if self.count_publishers(t)]
         before = {t: self.count_subscribers(t) for t in present}
         args = [recorder_executable(), '-o', self.bag_path(test), *topics]
