@@ -205,6 +205,17 @@ def test_straight_line_data_leave_the_yaw_inertia_unidentified(torque_tests):
     assert abs(result.estimates['mass'].value / TRUE_TORQUE['mass'] - 1.0) < 0.03
 
 
+def test_exactly_symmetric_straight_runs_leave_the_yaw_inertia_unidentified(torque_tests):
+    """No yaw at all (identical wheels, as identical encoders read them): not a number."""
+    straight = [clean for _, clean in torque_tests if clean.name.startswith('linear')]
+    same = [dataclasses.replace(r, wheel_speeds=np.repeat(r.wheel_speeds.mean(axis=1,
+                                                                          keepdims=True),
+                                                        2, axis=1)) for r in straight]
+    result = identification.fit(torque_robot(), same, refine=False)
+    assert result.not_identifiable == ('inertia',)
+    assert 'not excited' in result.estimates['inertia'].reason
+
+
 def test_noise_free_estimates_do_not_depend_on_the_window(torque_tests):
     exact = [clean for _, clean in torque_tests]
     base = torque_robot(mass=4.0, inertia=0.06)

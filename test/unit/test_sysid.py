@@ -107,15 +107,21 @@ def test_record_from_a_bag_maps_joints_by_name_and_holds_commands(tmp_path):
         sim.step()
         if sim.step_count % 10 == 0:
             speeds = sim.model.wheel_speeds(sim.x)
+            angles = sim.model.wheel_positions(sim.x)
             msg = store.types[joint_type](header(sim.time_ns), list(reversed(sim.joint_names)),
-                                          np.zeros(2), speeds[::-1].copy(), np.zeros(2))
+                                          angles[::-1].copy(), speeds[::-1].copy(), np.zeros(2))
             writer.write('/joint_states', sim.time_ns, bytes(store.serialize_cdr(
                 msg, joint_type)))
             expected.append((sim.time_ns * 1e-9, speeds))
     writer.close()
-    record = sysid.record_from_bag(tmp_path / 'run', model, model.wheel_joint_names)
+    record = sysid.record_from_bag(tmp_path / 'run', model, model.wheel_joint_names,
+                                   speeds_from='velocities')
     assert record.t.tolist() == pytest.approx([e[0] for e in expected])
     assert np.array_equal(record.wheel_speeds, np.array([e[1] for e in expected]))
+    # From the positions (the default): central differences, close to the true speeds.
+    counted = sysid.record_from_bag(tmp_path / 'run', model, model.wheel_joint_names)
+    interior = counted.wheel_speeds[1:-1] - record.wheel_speeds[1:-1]
+    assert np.abs(interior).max() < 2e-3 * np.abs(record.wheel_speeds).max()
     # Commands change at multiples of 50 ms, samples every 10 ms: each interval holds one,
     # the one held from the interval's start.
     held = np.array([[0.1 + 5e-3 * m, 0.3 - 5e-3 * m] for m in
@@ -124,3 +130,10 @@ def test_record_from_a_bag_maps_joints_by_name_and_holds_commands(tmp_path):
     assert record.twist is None and record.name == 'run'
     with pytest.raises(ValueError, match='needs /robot1/joint_states'):
         sysid.record_from_bag(tmp_path / 'run', model, model.wheel_joint_names, '/robot1')
+
+
+def test_samples_beyond_what_the_commands_support_are_left_out():
+    samples = [(t / 100, [0.0]) for t in range(0, 100)]
+    commands = [(0.2, [1.0]), (0.3, [1.0]), (0.35, [0.0])]
+    kept = [s[0] for s in sysid._supported(samples, commands)]
+    assert kept[0] == 0.2 and kept[-1] == 0.45  # the last command plus the longest gap, 0.1 s

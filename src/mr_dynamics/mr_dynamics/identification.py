@@ -69,6 +69,8 @@ MOTOR_PAIR = ('motor.torque_constant', 'motor.armature_resistance')
 MEASUREMENTS = ('wheel_speeds', 'twist')
 FIRST_ORDER_INPUTS = ('commands', 'wheels')
 
+#: The smallest residual RMS of a row group, as a fraction of the whole data's RMS.
+RESIDUAL_FLOOR = 1e-6
 #: A term smaller than this fraction of the largest (inputs included) is not excited.
 EXCITATION_FLOOR = 1e-3
 #: A term whose simulated size is below this fraction of its measured size is mostly noise.
@@ -598,8 +600,11 @@ def _solve(a: FloatArray, y: FloatArray, groups: IntArray, group_weights: FloatA
         norms[norms == 0.0] = 1.0
         scaled, *_ = np.linalg.lstsq(aw / norms, yw, rcond=None)
         residual = yw - (aw / norms) @ scaled
+        # A group with (next to) nothing in it, such as the yaw rows of straight-line data,
+        # is not magnified: its residual RMS is floored at a part of the whole data's.
+        floor = RESIDUAL_FLOOR * math.sqrt(float(np.mean(yw ** 2)))
         for g in np.unique(groups):
-            rms = math.sqrt(float(np.mean(residual[groups == g] ** 2)) * rows / dof)
+            rms = max(math.sqrt(float(np.mean(residual[groups == g] ** 2)) * rows / dof), floor)
             if rms > 0.0:
                 weights[groups == g] /= rms
     aw, yw = a * weights[:, None], y * weights

@@ -142,7 +142,9 @@ def record_from_bag(path: str | os.PathLike[str], model: Model[Any], joints: Seq
     the inputs are the wheel commands (``applied_commands``, else ``wheel_commands``) averaged
     over each sample interval, so that their integral is kept exactly; the body twist comes
     from ``twist_topic`` (``odom``, or ``ground_truth`` when asked) at the nearest earlier
-    stamp. Raises ValueError naming the bag and what is missing.
+    stamp. Samples before the first command, or more than the longest gap between commands
+    after the last, are left out (a watchdog may act then). Raises ValueError naming the bag
+    and what is missing.
     """
     topics = bags.topic_types(path)
     ns = namespace.rstrip('/')
@@ -177,8 +179,10 @@ def record_from_bag(path: str | os.PathLike[str], model: Model[Any], joints: Seq
         raise ValueError(f'{path}: {len(samples)} joint_states samples with the joints '
                          f'{", ".join(order)} and {field} values, and {len(commands)} wheel '
                          'commands: too few')
-    samples = sorted(dict(samples).items())  # in time order, one per stamp (the last)
     commands.sort(key=lambda c: c[0])
+    samples = _supported(sorted(dict(samples).items()), commands)
+    if len(samples) < 3:
+        raise ValueError(f'{path}: fewer than 3 joint_states samples while commands came')
     t = np.array([s[0] for s in samples])
     u = interval_means(t, commands, len(model.input_names))
     measured_twist = None
@@ -190,6 +194,20 @@ def record_from_bag(path: str | os.PathLike[str], model: Model[Any], joints: Seq
     speeds = np.gradient(values, t, axis=0) if field == 'position' else values
     return Record(t=t, u=u, wheel_speeds=speeds,
                   twist=measured_twist, name=name or os.path.basename(os.fspath(path)))
+
+
+def _supported(samples: list[tuple[float, list[float]]],
+               commands: Sequence[tuple[float, Sequence[float]]]
+               ) -> list[tuple[float, list[float]]]:
+    """
+    Return the samples from the first command to one command interval after the last.
+
+    The held command is not assumed beyond that: a robot's watchdog may act once commands
+    stop (the longest gap between commands measures how long the sender's silence lasts).
+    """
+    times = [c[0] for c in commands]
+    gap = max((b - a for a, b in zip(times, times[1:])), default=0.0)
+    return [s for s in samples if times[0] <= s[0] <= times[-1] + gap]
 
 
 def _command_values(msg: Any, order: list[str]) -> list[float]:
