@@ -207,7 +207,7 @@ def _supported(samples: list[tuple[float, list[float]]],
     """
     times = [c[0] for c in commands]
     gap = max((b - a for a, b in zip(times, times[1:])), default=0.0)
-    return [s for s in samples if times[0] <= s[0] <= times[-1] + gap]
+    return [s for s in samples if times[0] - 1e-9 <= s[0] <= times[-1] + gap + 1e-9]
 
 
 def _command_values(msg: Any, order: list[str]) -> list[float]:
