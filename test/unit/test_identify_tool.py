@@ -200,25 +200,14 @@ def test_plots_are_written_as_pictures(identified):
         assert_picture(plots / name)
 
 
-def straight_line_report(recorded: Path, out: Path, speeds_from: str) -> tuple[int, str]:
-    """Exit status and inertia row of identify on the four straight tests (linear solution)."""
-    argv = [*(str(recorded / 'tests' / t) for t in STRAIGHT), '--robot',
-            str(recorded / 'base.yaml'), '-o', str(out), '--no-refine',
-            '--speeds-from', speeds_from]
-    lines: list[str] = []
-    try:
-        identify.identify(identify.parser().parse_args(argv), lines.append)
-    except identify.InputError as err:
-        return 2, str(err)
-    return 0, next(line for line in lines if line.startswith('inertia '))
-
-
-def test_straight_line_tests_leave_the_inertia_unidentified(recorded, tmp_path, capsys):
-    """Speeds as the drivers report them: with noise, so the yaw rows hold only noise."""
+@pytest.mark.parametrize('speeds_from', ['positions', 'velocities'])
+def test_straight_line_tests_leave_the_inertia_unidentified(recorded, tmp_path, capsys,
+                                                            speeds_from):
+    """Speeds from encoder counts equal on both wheels, or reported with noise."""
     out = tmp_path / 'straight.yaml'
     argv = [*(str(recorded / 'tests' / t) for t in STRAIGHT), '--robot',
             str(recorded / 'base.yaml'), '-o', str(out), '--no-refine',
-            '--speeds-from', 'velocities']
+            '--speeds-from', speeds_from]
     assert identify.main(argv) == 0
     report = capsys.readouterr().out
     (row,) = [line for line in report.splitlines() if line.startswith('inertia ')]
@@ -240,15 +229,6 @@ def test_only_the_named_parameters_are_fitted(recorded, tmp_path, capsys):
     model, _ = config.load_robot(out)
     assert model.params.mass == pytest.approx(TRUTH['mass'], rel=0.03)
     assert model.params == robot(mass=model.params.mass).params
-
-
-@pytest.mark.xfail(strict=True, reason='identification.fit: on yaw rows of pure round-off '
-                   '(both wheels read the same encoder counts) the group weighting scales them '
-                   'up, inertia is not flagged and comes out negative')
-def test_straight_line_speeds_from_equal_encoder_counts_leave_the_inertia_unidentified(
-        recorded, tmp_path):
-    status, row = straight_line_report(recorded, tmp_path / 'straight.yaml', 'positions')
-    assert status == 0 and 'not identifiable' in row, row
 
 
 def test_ground_truth_twist_is_fitted_when_asked(recorded, tmp_path, capsys):
