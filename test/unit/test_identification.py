@@ -261,6 +261,32 @@ def test_first_order_fit_matches_from_dc_drive():
     assert linear_only.not_identifiable == ('angular_time_constant', 'angular_gain')
 
 
+def test_first_order_fit_of_a_torque_robot_matches_the_closed_form():
+    """Centred, viscous friction only: v and ω are exactly first order in the mean and half
+    difference of the wheel torques, τ_v = m_v r²/(2β), K_v = r/β, τ_ω = I_ω r²/(2a²β),
+    K_ω = r/(aβ), with m_v = m + 2I_0/r² and I_ω = I_G + 2a²I_0/r² (reference §2, §8.6)."""
+    mass, inertia, beta = 7.3, 0.21, 0.011
+    robot = models.create('diff_drive', **{**GEOMETRY, 'cog_offset': 0.0}, mass=mass,
+                          inertia=inertia, viscous_friction=beta)
+    records = []
+    for turn in (False, True):
+        for torque in (0.2, -0.2):
+            def command(t, _w, u=torque, turning=turn):
+                return np.array([-u, u] if turning else [u, u])
+            records.append(run(robot, command, 3.0, f'step {torque} {turn}', len(records))[0])
+    r, a, i0 = GEOMETRY['wheel_radius'], GEOMETRY['wheel_separation'] / 2, \
+        robot.total_wheel_inertia
+    m_v, i_w = mass + 2 * i0 / r ** 2, inertia + 2 * a * a * i0 / r ** 2
+    expected = {'linear_time_constant': m_v * r * r / (2 * beta), 'linear_gain': r / beta,
+                'angular_time_constant': i_w * r * r / (2 * a * a * beta),
+                'angular_gain': r / (a * beta)}
+    base = models.create('first_order', wheel_radius=r, wheel_separation=2 * a,
+                         linear_command_limit=3.0, angular_command_limit=3.0)
+    result = identification.fit_first_order(base, records, inputs='wheels')
+    for name, value in expected.items():
+        assert result.estimates[name].value == pytest.approx(value, rel=0.01), name
+
+
 def test_bad_input_is_named():
     t = np.arange(5) * 0.01
     with pytest.raises(ValueError, match=r'record \'r\'.wheel_speeds\[2\]'):
