@@ -335,16 +335,21 @@ def _measured_wheels(model: Model[Any], record: Record, measurement: str) -> Flo
     return record.wheel_speeds
 
 
-def _model_inputs(model: Model[Any], record: Record, inputs: str) -> FloatArray:
+def commands_of(model: Model[Any], u: FloatArray, inputs: str) -> FloatArray:
     """
-    Return the record's inputs as ``model`` takes them, clipped at its limits.
+    Return inputs ``u`` (rows of samples) as ``model`` takes them, before its limits.
 
     ``inputs='wheels'`` on a ``first_order`` model maps wheel inputs (left, right) to the
     commands ((u_r + u_l)/2, (u_r - u_l)/2) of :func:`models.first_order.from_dc_drive`.
     """
-    u = record.u
     if inputs == 'wheels' and isinstance(model, FirstOrder):
-        u = np.column_stack([0.5 * (u[:, 1] + u[:, 0]), 0.5 * (u[:, 1] - u[:, 0])])
+        return np.column_stack([0.5 * (u[:, 1] + u[:, 0]), 0.5 * (u[:, 1] - u[:, 0])])
+    return u
+
+
+def _model_inputs(model: Model[Any], record: Record, inputs: str) -> FloatArray:
+    """Return the record's inputs as ``model`` takes them (:func:`commands_of`), clipped."""
+    u = commands_of(model, record.u, inputs)
     if u.shape[1] != len(model.input_names):
         raise ValueError(f'record {record.name!r}.u: {u.shape[1]} columns, {model.kind} takes '
                          f'{len(model.input_names)} inputs {model.input_names}')

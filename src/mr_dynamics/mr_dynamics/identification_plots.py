@@ -25,6 +25,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 import numpy as np
 
+from . import identification
 from .identification import Fit, Record, RecordScore
 from .models.base import FloatArray, Model
 from .plots import DPI, FIGURE_SIZE, TIME_LABEL
@@ -43,15 +44,8 @@ class Path2D:
 
 
 def model_inputs(model: Model[Any], inputs: str, u: FloatArray) -> FloatArray:
-    """
-    Return a record's inputs ``u`` as ``model`` takes them (before its input limits).
-
-    ``inputs='wheels'`` for a ``first_order`` maps wheel inputs (left, right) to
-    ((u_r + u_l)/2, (u_r - u_l)/2), as :func:`identification.fit_first_order` does.
-    """
-    if model.kind == 'first_order' and inputs == 'wheels':
-        return np.column_stack([0.5 * (u[:, 1] + u[:, 0]), 0.5 * (u[:, 1] - u[:, 0])])
-    return u
+    """Return a record's inputs ``u`` as ``model`` takes them (before its input limits)."""
+    return identification.commands_of(model, u, inputs)
 
 
 def body_velocities(model: Model[Any], wheel_speeds: FloatArray) -> FloatArray:
