@@ -107,7 +107,8 @@ mr_setup() {
   # shellcheck disable=SC1091
   source "$MR_ROOT/install/setup.bash"
   set -u
-  # The package's executables (simulator, cmd_vel_bridge, recorder, player, plot) as commands,
+  # The package's executables (simulator, cmd_vel_bridge, recorder, player, plot, sysid_run,
+  # identify) as commands,
   # which is what `ros2 run mr_dynamics NAME` would start.
   export PATH="$MR_ROOT/install/mr_dynamics/lib/mr_dynamics:$PATH"
   # Keep DDS discovery on this machine unless the user widened it.

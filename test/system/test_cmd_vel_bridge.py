@@ -174,7 +174,9 @@ def test_twist_stamped_limits_and_bad_input(launch, test_node):
                 bridge_args=['-p', 'linear.x.max_velocity:=0.2'])
     samples = loop.drive(1.5, lambda t: (0.5, 0.0))  # zero stamps: "now"
     assert samples[-1, 1] == pytest.approx(0.2, abs=0.004)  # the velocity limit holds
-    assert samples[:, 1].max() < 0.2 * 1.05  # overshoot < 5 %
+    # Overshoot: the ramp's feed-forward (2.5 m/s²) ends when the bridge sees the limit, and acts
+    # one loop delay late (state, command in flight: under 10 ms even on a loaded 2-core machine).
+    assert samples[:, 1].max() < 0.2 + 2.5 * 0.010
     for _ in range(5):  # stale stamps (2 s old sim time) and NaN: rejected
         loop.publish(-0.3, stamp=max(loop.sim_time() - 2.0, 1e-3))
         loop.publish(math.nan)
