@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from mr_dynamics import integrators, models, pacing, snapshot
+from mr_dynamics.node_params import SimulatorParams
 from mr_dynamics.simulation import Simulation
 from mr_dynamics.throttle import Throttle
 
@@ -119,3 +120,17 @@ def test_throttle_lets_one_line_per_field_and_period_through():
     assert not throttle.allow('commands.data[a] = 1e9')
     now[0] = 1.0
     assert throttle.allow('commands.data[a] = 1e9')
+
+
+@pytest.mark.parametrize('dt', [1e-12, 5e-7, 0.0, -1e-3])
+def test_a_step_below_a_microsecond_is_refused_by_name(dt):
+    with pytest.raises(ValueError, match=f'simulator.dt = {dt!r}: out of range, must be >= 1e-06'):
+        SimulatorParams(dt=dt)
+
+
+def test_rates_above_the_step_rate_are_named():
+    assert SimulatorParams().rates_above_the_step_rate() == []
+    assert SimulatorParams(dt=0.01).rates_above_the_step_rate() == [
+        'clock_publish_rate = 1000 Hz']
+    assert SimulatorParams(publish_rate=1e12).rates_above_the_step_rate() == [
+        'publish_rate = 1e+12 Hz']

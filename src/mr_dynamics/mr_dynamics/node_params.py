@@ -89,6 +89,7 @@ def numbers(default: tuple[float, ...], unit: str, description: str, *,
 
 
 MODES = ('realtime', 'fast', 'lockstep')
+MIN_DT = 1e-6  # [s]: the smallest step the node takes
 
 
 @dataclasses.dataclass(frozen=True)
@@ -106,7 +107,8 @@ class SimulatorParams(RobotNodeParams):
     """Parameters of the ``simulator`` node."""
 
     SECTION = 'simulator'
-    dt: float = param(0.001, 's', 'integration step', gt=0.0)
+    dt: float = param(0.001, 's', 'integration step (sim time counts whole nanoseconds)',
+                      ge=MIN_DT)
     integrator: str = choice('rk4', METHODS, 'integration method')
     unstable_dt: str = choice('error', ('error', 'warn'), "a dt beyond the integrator's "
                               'stability limit for this robot: refuse to start, or warn')
@@ -162,3 +164,8 @@ class SimulatorParams(RobotNodeParams):
                                             'state topic (sensor-data QoS); empty: off')
     loop_priority: int = integer(0, '', 'SCHED_FIFO priority of the realtime loop thread '
                                  '(needs CAP_SYS_NICE); 0: normal scheduling', ge=0, le=99)
+
+    def rates_above_the_step_rate(self) -> list[str]:
+        """Name the publishing rates above 1/dt (they are published at every step)."""
+        return [f'{name} = {getattr(self, name):g} Hz' for name in
+                ('publish_rate', 'clock_publish_rate') if getattr(self, name) * self.dt > 1.0]

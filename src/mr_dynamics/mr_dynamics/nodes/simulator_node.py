@@ -79,6 +79,9 @@ class SimulatorNode(Node):
                               speed_limit=stability.speed_bound(model),
                               sensors=SensorSpec(p.encoder_resolution, p.joint_velocity_noise,
                                                  tuple(p.odometry_twist_noise), p.sensor_seed))
+        for rate in p.rates_above_the_step_rate():
+            self.get_logger().warn(f'{rate}: above the step rate 1/dt = {1.0 / p.dt:g} Hz; '
+                                   'published at every step')
         self.mode, self.rtf = p.mode, p.real_time_factor
         self.paused = self.mode == 'lockstep'
         self.clock_every = max(1, int(round(1.0 / (p.clock_publish_rate * p.dt))))
