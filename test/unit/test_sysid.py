@@ -118,10 +118,12 @@ def test_record_from_a_bag_maps_joints_by_name_and_holds_commands(tmp_path):
                                    speeds_from='velocities')
     assert record.t.tolist() == pytest.approx([e[0] for e in expected])
     assert np.array_equal(record.wheel_speeds, np.array([e[1] for e in expected]))
-    # From the positions (the default): central differences, close to the true speeds.
+    # From the positions (the default): each interval's mean speed, at its midpoint, close to
+    # the mean of the true speeds at its ends.
     counted = sysid.record_from_bag(tmp_path / 'run', model, model.wheel_joint_names)
-    interior = counted.wheel_speeds[1:-1] - record.wheel_speeds[1:-1]
-    assert np.abs(interior).max() < 2e-3 * np.abs(record.wheel_speeds).max()
+    assert np.allclose(counted.t, 0.5 * (record.t[1:] + record.t[:-1]))
+    ends = 0.5 * (record.wheel_speeds[1:] + record.wheel_speeds[:-1])
+    assert np.abs(counted.wheel_speeds - ends).max() < 2e-3 * np.abs(ends).max()
     # Commands change at multiples of 50 ms, samples every 10 ms: each interval holds one,
     # the one held from the interval's start.
     held = np.array([[0.1 + 5e-3 * m, 0.3 - 5e-3 * m] for m in

@@ -136,9 +136,10 @@ def record_from_bag(path: str | os.PathLike[str], model: Model[Any], joints: Seq
     Read one identification :class:`~mr_dynamics.identification.Record` from a bag.
 
     Samples are the ``joint_states`` messages (header stamps, by joint name; of several with
-    one stamp, the last). The wheel speeds are the central differences of the wheel positions
-    (``speeds_from='positions'``: encoder counts, with no lag, where a driver's velocity is
-    the backward difference, half a sample late) or the reported ``velocity`` values;
+    one stamp, the last). The wheel speeds are the changes of the wheel positions over each
+    interval, at its midpoint (``speeds_from='positions'``: encoder counts, with no lag,
+    where a driver's velocity is the backward difference, half a sample late) or the
+    reported ``velocity`` values at the stamps;
     the inputs are the wheel commands (``applied_commands``, else ``wheel_commands``) averaged
     over each sample interval, so that their integral is kept exactly; the body twist comes
     from ``twist_topic`` (``odom``, or ``ground_truth`` when asked) at the nearest earlier
@@ -183,17 +184,30 @@ def record_from_bag(path: str | os.PathLike[str], model: Model[Any], joints: Seq
     samples = _supported(sorted(dict(samples).items()), commands)
     if len(samples) < 3:
         raise ValueError(f'{path}: fewer than 3 joint_states samples while commands came')
-    t = np.array([s[0] for s in samples])
+    t, speeds = _wheel_speeds(np.array([s[0] for s in samples]),
+                              np.array([s[1] for s in samples]), field)
     u = interval_means(t, commands, len(model.input_names))
     measured_twist = None
     if twists:
         times = np.array([s[0] for s in twists])
         index = np.clip(np.searchsorted(times, t, side='right') - 1, 0, len(twists) - 1)
         measured_twist = np.array([twists[i][1:] for i in index])
-    values = np.array([s[1] for s in samples])
-    speeds = np.gradient(values, t, axis=0) if field == 'position' else values
     return Record(t=t, u=u, wheel_speeds=speeds,
                   twist=measured_twist, name=name or os.path.basename(os.fspath(path)))
+
+
+def _wheel_speeds(t: FloatArray, values: FloatArray, field: str
+                  ) -> tuple[FloatArray, FloatArray]:
+    """
+    Return sample times [s] and wheel speeds [rad/s] from joint positions or velocities.
+
+    From positions: each interval's change over its length, the mean speed over it, placed
+    at its midpoint (where it equals the speed to second order, with a quarter of the error
+    of a central difference).
+    """
+    if field != 'position':
+        return t, values
+    return 0.5 * (t[1:] + t[:-1]), np.diff(values, axis=0) / np.diff(t)[:, None]
 
 
 def _supported(samples: list[tuple[float, list[float]]],
