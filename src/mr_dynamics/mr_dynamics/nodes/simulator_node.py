@@ -38,6 +38,7 @@ from ..throttle import Throttle
 
 TF_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 CLOCK_IN_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+CHUNK_PAUSE = 1e-4  # [s] between the chunks of a long step: the other callbacks get the lock
 
 
 class SimulatorNode(Node):
@@ -359,6 +360,9 @@ class SimulatorNode(Node):
                     if not self._advance():
                         return done
                     done += 1
+            # A lock is not fair: without a pause this thread takes it straight back, and the
+            # callbacks waiting for it (diagnostics, commands, pause) can starve under load.
+            time.sleep(CHUNK_PAUSE)
         return done
 
     # --- loop -----------------------------------------------------------------------------
