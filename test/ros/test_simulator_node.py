@@ -84,7 +84,7 @@ def test_parameters_are_declared_read_only_with_descriptions(in_process, kind):
     for descriptor in descriptors:
         assert descriptor.read_only and descriptor.description, descriptor.name
     dt = descriptors[0]
-    assert '[s]' in dt.description and dt.additional_constraints == '> 0'
+    assert '[s]' in dt.description and dt.additional_constraints == '>= 1e-06'
     setter = ros.client.create_client(SetParameters, f'/{kind}/simulator/set_parameters')
     result = ros.call(setter, SetParameters.Request(
         parameters=[Parameter('dt', value=0.002).to_parameter_msg()])).results[0]
