@@ -174,9 +174,10 @@ def test_twist_stamped_limits_and_bad_input(launch, test_node):
                 bridge_args=['-p', 'linear.x.max_velocity:=0.2'])
     samples = loop.drive(1.5, lambda t: (0.5, 0.0))  # zero stamps: "now"
     assert samples[-1, 1] == pytest.approx(0.2, abs=0.004)  # the velocity limit holds
-    # Overshoot: the ramp's feed-forward (2.5 m/s²) ends when the bridge sees the limit, and acts
-    # one loop delay late (state, command in flight: under 10 ms even on a loaded 2-core machine).
-    assert samples[:, 1].max() < 0.2 + 2.5 * 0.010
+    # Overshoot: the ramp's feed-forward (2.5 m/s²) ends when the bridge sees the limit and acts
+    # one loop delay late: 1-2 ms alone (0.201-0.202 m/s measured), but a bridge held up by the
+    # rest of the suite on 2 cores went on accelerating for up to 30 ms (0.228 m/s seen).
+    assert samples[:, 1].max() < 0.2 + 2.5 * 0.030
     for _ in range(5):  # stale stamps (2 s old sim time) and NaN: rejected
         loop.publish(-0.3, stamp=max(loop.sim_time() - 2.0, 1e-3))
         loop.publish(math.nan)
