@@ -24,7 +24,8 @@ from mr_dynamics.simulation import Simulation
 from mr_dynamics.tools import identify
 import numpy as np
 import pytest
-from rosbags.typesys.store import Nodetype
+
+from bag_messages import blank
 
 PHYSICS_DT = 0.0025   # [s]
 STEPS_PER_SAMPLE = 4  # 100 Hz samples and commands
@@ -41,21 +42,6 @@ TOPICS = {'/joint_states': JOINT_STATE, '/applied_commands': COMMAND, '/odom': O
           '/ground_truth': ODOMETRY}
 STRAIGHT = ('quasistatic-forward', 'quasistatic-backward', 'dynamic-forward',
             'dynamic-backward')
-
-
-def blank(store, msgtype):
-    """Return a message of ``msgtype`` with every field zero or empty."""
-    def zero(node):
-        kind, detail = node
-        if kind == Nodetype.NAME:
-            return blank(store, detail)
-        if kind == Nodetype.BASE:
-            return '' if detail[0] == 'string' else 0.0 if detail[0].startswith('float') else 0
-        element, length = detail
-        if element[0] == Nodetype.BASE and element[1][0] != 'string':
-            return np.zeros(length, dtype=element[1][0])
-        return [zero(element) for _ in range(length)]
-    return store.types[msgtype](**{name: zero(node) for name, node in store.fielddefs[msgtype][1]})
 
 
 def odometry(store, time_ns, pose, twist):

@@ -10,7 +10,8 @@ from mr_dynamics.simulation import Simulation
 from mr_dynamics.tools import plot as plot_tool
 import numpy as np
 import pytest
-from rosbags.typesys.store import Nodetype
+
+from bag_messages import blank
 
 JOINTS = ('left_wheel_joint', 'right_wheel_joint')
 STEPS_PER_SAMPLE = 10   # 100 Hz of the 1 kHz simulation, as the simulator publishes
@@ -21,24 +22,6 @@ ROBOTS = {
     'diff_drive': (models.create('diff_drive'), [0.05, 0.08]),  # torques [N·m]
     'slip_dc_motor': (models.create('diff_drive_slip', actuator='dc_motor'), [3.0, 4.5]),  # [V]
 }
-
-
-def blank(store, msgtype):
-    """Return a message of ``msgtype`` with every field zero or empty."""
-    fields = store.fielddefs[msgtype][1]
-    return store.types[msgtype](**{name: _zero(store, node) for name, node in fields})
-
-
-def _zero(store, node):
-    kind, detail = node
-    if kind == Nodetype.NAME:
-        return blank(store, detail)
-    if kind == Nodetype.BASE:
-        return '' if detail[0] == 'string' else 0.0 if detail[0].startswith('float') else 0
-    element, length = detail
-    if element[0] == Nodetype.BASE and element[1][0] != 'string':
-        return np.zeros(length, dtype=element[1][0])
-    return [_zero(store, element) for _ in range(length)]
 
 
 def _stamped(store, msgtype, time_ns):

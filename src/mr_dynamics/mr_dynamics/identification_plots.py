@@ -28,7 +28,7 @@ import numpy as np
 from . import identification
 from .identification import Fit, Record, RecordScore
 from .models.base import FloatArray, Model
-from .plots import DPI, FIGURE_SIZE, TIME_LABEL
+from .plots import DPI, FIGURE_SIZE, finish_path_axes, TIME_LABEL
 
 AXES = (('linear', 'm/s²'), ('angular', 'rad/s²'))
 
@@ -174,10 +174,7 @@ def path_figure(title: str, measured: Path2D, predicted: Path2D, source: str,
     ax.plot(measured.x, measured.y, label=f'measured ({source})')
     ax.plot(predicted.x, predicted.y, '--', label='predicted (identified model)')
     ax.plot(measured.x[:1], measured.y[:1], 'k^', label='start')
-    ax.set_aspect('equal', adjustable='datalim')
-    ax.set_xlabel('x [m]')
-    ax.set_ylabel('y [m]')
-    ax.legend(loc='best', fontsize='small')
+    finish_path_axes(ax)
     return figure
 
 

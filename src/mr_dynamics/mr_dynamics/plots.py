@@ -264,11 +264,16 @@ def path_figure(run: Run) -> Figure:
         gt, odom = run.series['ground_truth'].columns, run.series['odom'].columns
         drift = np.hypot(gt['x'][-1] - odom['x'][-1], gt['y'][-1] - odom['y'][-1])
         ax.set_title(f'odometry drift at the end: {drift:.3f} m', fontsize='medium')
+    finish_path_axes(ax)
+    return figure
+
+
+def finish_path_axes(ax: Axes) -> None:
+    """Equal scales, x and y labels in metres and the legend of an x–y path plot."""
     ax.set_aspect('equal', adjustable='datalim')
     ax.set_xlabel('x [m]')
     ax.set_ylabel('y [m]')
     ax.legend(loc='best', fontsize='small')
-    return figure
 
 
 def velocity_figure(run: Run) -> Figure:

@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import datetime
 import importlib
+import math
 import re
 import sys
 from typing import Any, Callable
@@ -53,8 +54,10 @@ def parse_options(argv: list[str]) -> argparse.Namespace:
     options = parser.parse_args(argv)
     if options.all == bool(options.topics):
         parser.error('give either -a or a list of topics')
-    if options.max_bag_duration < 0 or options.max_bag_size < 0:
-        parser.error('-d and -b must be >= 0')
+    if not (math.isfinite(options.max_bag_duration) and options.max_bag_duration >= 0):
+        parser.error(f'-d {options.max_bag_duration!r}: must be a finite number of seconds >= 0')
+    if options.max_bag_size < 0:
+        parser.error(f'-b {options.max_bag_size!r}: must be >= 0')
     try:
         options.exclude = re.compile(options.exclude) if options.exclude else None
     except re.error as err:

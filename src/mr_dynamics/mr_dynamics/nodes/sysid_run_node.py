@@ -58,6 +58,11 @@ def parse_options(argv: list[str]) -> argparse.Namespace:
     parser.add_argument('--use-sim-time', action='store_true', help='time tests and stamp '
                         'bags with /clock (a simulator)')
     options = parser.parse_args(argv)
+    for name in ('max_distance', 'max_speed', 'settle'):
+        value = getattr(options, name)
+        if math.isnan(value) or value <= 0.0 or (name == 'settle' and math.isinf(value)):
+            parser.error(f'--{name.replace("_", "-")} {value!r}: must be a number > 0'
+                         + ('' if name == 'settle' else ' (inf: no limit)'))
     if os.path.exists(options.output):
         parser.error(f'-o {options.output}: exists already (bags are never overwritten)')
     return options
