@@ -3,12 +3,19 @@
 # SPDX-License-Identifier: Apache-2.0
 """cmd_vel bridge benchmark: prints its figures, asserts nothing about speed.
 
-Starts the simulator (real time) and the bridge as real processes, then publishes cmd_vel
-switching between +v and -v every 200 ms. Latency is the wall time from publishing a switch to
-receiving the first wheel command whose drive torque has the new sign (both DDS hops plus the
-wait for the bridge's next 1 kHz tick). CPU is the bridge process's, from /proc.
+Two ways to run the bridge, each against the simulator in real time, with cmd_vel switching
+between +v and -v every 200 ms (and re-sent at 20 Hz, as Nav2 does):
 
-    scripts/bench.sh benchmarks/bench_cmd_vel_bridge.py --duration 60 --repeats 3
+- ``process``: the bridge as its own process. Latency is the wall time from publishing a
+  switch to receiving the first wheel command whose drive torque has the new sign (both DDS
+  hops plus the wait for the bridge's next 1 kHz tick); CPU is the bridge process's.
+- ``hosted``: the bridge in the simulator's process (``-p cmd_vel_bridge:=true``), ticked before
+  each step. Latency is to the first ``applied_commands`` message (the input a step applied)
+  with the new sign; CPU is the simulator process's minus that of the same simulator with no
+  bridge and no commands, measured in the same run (the bridge's own cost, plus publishing
+  ``applied_commands``, which the measurement needs).
+
+    scripts/bench.sh benchmarks/bench_cmd_vel_bridge.py --duration 20 --repeats 3
 """
 
 from __future__ import annotations
@@ -28,16 +35,35 @@ import rclpy
 from bench_simulator import proc_usage, ROBOT
 
 
-def run_once(node, duration: float, warmup: float) -> dict[str, float]:
-    exe = os.path.join(get_package_prefix('mr_dynamics'), 'lib', 'mr_dynamics')
-    procs = [subprocess.Popen([os.path.join(exe, name), '--ros-args', '-r', '__ns:=/bb',
-                               '--params-file', ROBOT], stdout=subprocess.DEVNULL,
-                              stderr=subprocess.STDOUT) for name in ('simulator',
-                                                                     'cmd_vel_bridge')]
+CONFIGURATIONS = {  # name: (extra simulator parameters, bridge process?, command topic)
+    'process': ([], True, '/bb/wheel_commands'),
+    'hosted': (['-p', 'cmd_vel_bridge:=true'], False, '/bb/applied_commands'),
+    'simulator alone': ([], False, ''),
+}
+
+
+def start(name: str, extra: list[str]) -> subprocess.Popen:
+    exe = os.path.join(get_package_prefix('mr_dynamics'), 'lib', 'mr_dynamics', name)
+    return subprocess.Popen([exe, '--ros-args', '-r', '__ns:=/bb', '--params-file', ROBOT,
+                             *extra], stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+
+
+def run_once(node, configuration: str, duration: float, warmup: float) -> dict[str, float]:
+    extra, bridge_process, topic = CONFIGURATIONS[configuration]
+    procs = [start('simulator', extra)] + ([start('cmd_vel_bridge', [])] if bridge_process
+                                           else [])
+    if not topic:  # the baseline: CPU only
+        time.sleep(warmup)
+        cpu0, wall0 = proc_usage(procs[0].pid)[0], time.monotonic()
+        time.sleep(duration)
+        cpu = 100.0 * (proc_usage(procs[0].pid)[0] - cpu0) / (time.monotonic() - wall0)
+        for proc in procs:
+            proc.send_signal(2)
+            proc.wait(10)
+        return {'cpu_pct': cpu}
     received: list[tuple[float, float]] = []  # (wall time, total drive torque)
     sub = node.create_subscription(
-        WheelCommand, '/bb/wheel_commands',
-        lambda m: received.append((time.monotonic(), sum(m.values))), 1000)
+        WheelCommand, topic, lambda m: received.append((time.monotonic(), sum(m.values))), 1000)
     pub = node.create_publisher(Twist, '/bb/cmd_vel', 10)
     latencies, sign, switch_at = [], 1.0, None
     try:
@@ -51,7 +77,7 @@ def run_once(node, duration: float, warmup: float) -> dict[str, float]:
         while time.monotonic() < end:
             publish(0.3)
             rclpy.spin_once(node, timeout_sec=0.05)
-        cpu0, wall0 = proc_usage(procs[1].pid)[0], time.monotonic()
+        cpu0, wall0 = proc_usage(procs[-1].pid)[0], time.monotonic()
         next_switch, last_pub = wall0, 0.0
         while time.monotonic() < wall0 + duration:
             now = time.monotonic()
@@ -68,7 +94,7 @@ def run_once(node, duration: float, warmup: float) -> dict[str, float]:
                 if hit is not None:
                     latencies.append(hit - switch_at)
                     switch_at = None
-        cpu1, wall1 = proc_usage(procs[1].pid)[0], time.monotonic()
+        cpu1, wall1 = proc_usage(procs[-1].pid)[0], time.monotonic()
     finally:
         node.destroy_subscription(sub)
         node.destroy_publisher(pub)
@@ -89,18 +115,25 @@ def main() -> None:
     args = parser.parse_args()
     rclpy.init()
     node = rclpy.create_node('bench_cmd_vel_bridge')
-    runs = [run_once(node, args.duration, args.warmup) for _ in range(args.repeats)]
+    runs: dict[str, list[dict[str, float]]] = {name: [] for name in CONFIGURATIONS}
+    for _ in range(args.repeats):  # interleaved, so that a noisy minute hits every one
+        for name in CONFIGURATIONS:
+            runs[name].append(run_once(node, name, args.duration, args.warmup))
     node.destroy_node()
     rclpy.shutdown()
-    med = {k: statistics.median(r[k] for r in runs) for k in runs[0]}
+    med = {name: {k: statistics.median(r[k] for r in rs) for k in rs[0]}
+           for name, rs in runs.items()}
+    alone = med.pop('simulator alone')['cpu_pct']
+    med['hosted']['cpu_pct'] -= alone
     print(f'cmd_vel bridge benchmark: diff_drive, bridge at 1 kHz of sim time, simulator in real '
           f'time; {args.duration:g} s windows, median of {args.repeats} runs; '
-          f'{os.cpu_count()} cores')
-    print('| cmd_vel -> wheel command latency p50 | p99 | max | switches | bridge CPU (% of one '
-          'core) |')
-    print('|---|---|---|---|---|')
-    print(f'| {med["p50"]:.2f} ms | {med["p99"]:.2f} ms | {med["max"]:.2f} ms | '
-          f'{med["n"]:.0f} | {med["cpu_pct"]:.1f} % |')
+          f'{os.cpu_count()} cores; simulator alone {alone:.1f} % of a core')
+    print('| bridge | cmd_vel -> wheel command latency p50 | p99 | max | switches | bridge CPU '
+          '(% of one core) |')
+    print('|---|---|---|---|---|---|')
+    for name, m in med.items():
+        print(f'| {name} | {m["p50"]:.2f} ms | {m["p99"]:.2f} ms | {m["max"]:.2f} ms | '
+              f'{m["n"]:.0f} | {m["cpu_pct"]:.1f} % |')
 
 
 if __name__ == '__main__':

@@ -40,8 +40,8 @@ start() {  # start NAME ARGS...: run lib/mr_dynamics/NAME in the background, log
 }
 
 mr_log "robot $robot; ROS_DOMAIN_ID=$ROS_DOMAIN_ID (localhost only); logs in $out/logs"
-start simulator --ros-args --params-file "$robot"
-start cmd_vel_bridge --ros-args --params-file "$robot" -p publish_limited_velocity:=true
+start simulator --ros-args --params-file "$robot" -p cmd_vel_bridge:=true \
+  -p publish_limited_velocity:=true
 start recorder -o "$out/bag" --use-sim-time -a
 recorder=${started[-1]}
 

@@ -16,8 +16,9 @@ EXAMPLE = os.path.join(ROOT, 'examples', 'drive.py')
 
 def test_the_drive_example_moves_the_robot(launch, ros_env):
     robot = os.path.join(ROBOTS, 'diff_drive.yaml')
-    launch('simulator', '-r', '__ns:=/newcomer', '--params-file', robot)
-    launch('cmd_vel_bridge', '-r', '__ns:=/newcomer', '--params-file', robot)
+    # As scripts/run.sh starts it: the bridge hosted in the simulator's process.
+    launch('simulator', '-r', '__ns:=/newcomer', '--params-file', robot,
+           '-p', 'cmd_vel_bridge:=true')
     done = subprocess.run([sys.executable, EXAMPLE, '--ros-args', '-r', '__ns:=/newcomer'],
                           env=ros_env, capture_output=True, text=True, timeout=60)
     assert done.returncode == 0, done.stderr

@@ -32,10 +32,10 @@ def seconds(stamp):
 
 
 def test_the_balance_loop_follows_a_turn_for_a_minute(launch, test_node):
-    # In real time: the balance loop needs its 200 Hz of commands on time, which a loaded
-    # 2-core machine cannot give it at a multiple of real time.
-    launch('simulator', '-r', '__ns:=/ow', '--params-file', ROBOT)
-    launch('cmd_vel_bridge', '-r', '__ns:=/ow', '--params-file', ROBOT, '-p', 'rate:=200.0')
+    # The balance loop needs its 200 Hz of commands on time: hosted in the simulator's
+    # process, the bridge ticks with the steps, so fast mode gives it exactly that.
+    launch('simulator', '-r', '__ns:=/ow', '--params-file', ROBOT, '-p', 'cmd_vel_bridge:=true',
+           '-p', 'rate:=200.0', '-p', 'mode:=fast', '-p', 'cmd_vel_timeout:=2.0')
     states = Latest()
     test_node.create_subscription(RobotState, '/ow/robot_state', states, 10)
     cmd_vel = test_node.create_publisher(Twist, '/ow/cmd_vel', 10)

@@ -164,6 +164,10 @@ class SimulatorParams(RobotNodeParams):
                                             'state topic (sensor-data QoS); empty: off')
     loop_priority: int = integer(0, '', 'SCHED_FIFO priority of the realtime loop thread '
                                  '(needs CAP_SYS_NICE); 0: normal scheduling', ge=0, le=99)
+    cmd_vel_bridge: bool = flag(False, 'host the cmd_vel bridge in this process (node '
+                                'cmd_vel_bridge, same namespace and parameters), ticked before '
+                                'each step with the exact state: its commands act at the same '
+                                'sim times in every mode (realtime, fast, lockstep)')
 
     def rates_above_the_step_rate(self) -> list[str]:
         """Name the publishing rates above 1/dt (they are published at every step)."""

@@ -108,9 +108,14 @@ class ParamsBase:
         """Cross-field checks; override in subclasses (raise ValueError naming the fields)."""
 
     @classmethod
+    def names(cls) -> tuple[str, ...]:
+        """Names of the fields, in declaration order."""
+        return tuple(f.name for f in ordered_fields(cls))
+
+    @classmethod
     def from_dict(cls: type[P], values: Mapping[str, Any]) -> P:
         """Build from a mapping; unknown keys raise ValueError listing the valid ones."""
-        names = [f.name for f in ordered_fields(cls)]
+        names = list(cls.names())
         unknown = sorted(set(values) - set(names))
         if unknown:
             raise ValueError(f'{cls.SECTION}: unknown parameter(s) {", ".join(unknown)}; '

@@ -7,7 +7,7 @@ from __future__ import annotations
 import math
 import sys
 import time
-from typing import Any
+from typing import Any, Callable, ContextManager, Protocol
 
 from geometry_msgs.msg import Twist, TwistStamped
 from mr_dynamics_msgs.msg import RobotState, WheelCommand
@@ -29,15 +29,37 @@ STOPPED = 1e-3  # below this |twist| the robot counts as stopped [m/s, rad/s]
 GRAPH_CHECK_PERIOD = 1.0  # cmd_vel publishers' types are checked this often [s, wall time]
 
 
-class CmdVelBridge(Node):
-    """Inverse-dynamics velocity controller between cmd_vel and the simulator's wheels."""
+class Host(Protocol):
+    """A simulator hosting the bridge in its process: it ticks the bridge and takes its inputs."""
 
-    def __init__(self, args: list[str] | None = None, **node_options: Any) -> None:
-        """``node_options`` go to rclpy's Node (e.g. ``context``, ``parameter_overrides``)."""
+    lock: ContextManager[Any]
+    apply_input: Callable[[Any], None]           # wheel inputs [N·m or V], from this step on
+    apply_wheel_speeds: Callable[[Any], None]    # wheel-speed targets [rad/s] for the servo
+
+
+class CmdVelBridge(Node):
+    """
+    Inverse-dynamics velocity controller between cmd_vel and the simulator's wheels.
+
+    On its own it reads robot_state and /clock and publishes wheel_commands over DDS. Hosted
+    by a simulator (``host``), the simulator calls :meth:`tick` before each step with the
+    exact state and sim time, and the input goes straight into the step: the control ticks are
+    then synchronous with the simulation in every mode (realtime, fast, lockstep).
+    """
+
+    def __init__(self, args: list[str] | None = None, host: Host | None = None,
+                 host_parameters: tuple[str, ...] = (), **node_options: Any) -> None:
+        """
+        ``node_options`` go to rclpy's Node (e.g. ``context``, ``parameter_overrides``).
+
+        ``host_parameters``: the host's parameter names, accepted here and ignored.
+        """
         super().__init__('cmd_vel_bridge', automatically_declare_parameters_from_overrides=True,
                          **node_options)
+        self.host = host
         p = node_parameters(self, bridge.BridgeParams, args,
-                            other_prefixes=('model.', *bridge.AXIS_PREFIXES))
+                            other_prefixes=('model.', *bridge.AXIS_PREFIXES),
+                            others=host_parameters)
         unknown = bridge.unknown_axis_parameters(list(self.get_parameters_by_prefix('')))
         if unknown:
             raise ConfigError(f'unknown parameter(s) {", ".join(unknown)}; per axis: '
@@ -50,8 +72,10 @@ class CmdVelBridge(Node):
         self.reference = TwistReference([a.limits for a in axes])
         self.timeout_ns = p.ns(p.cmd_vel_timeout)
         self.timeline = bridge.Timeline(p.period_ns, p.ns(p.state_time_tolerance))
+        # Hosted, the state is the simulator's own at the tick: no delay to predict over.
+        delay = 0 if host else p.ns(p.transport_delay)
         self.predictor = bridge.StatePredictor(
-            model, p.ns(p.transport_delay), p.ns(p.state_time_tolerance + p.transport_delay))
+            model, delay, p.ns(p.state_time_tolerance) + delay)
         self.mode = (WheelCommand.VOLTAGE if model.actuator_kind == 'dc_motor'
                      else WheelCommand.EFFORT)
         self.interface = p.command_interface
@@ -66,14 +90,33 @@ class CmdVelBridge(Node):
         self._new_state = True
         self._last_warned: dict[str, float] = {}
         self._warned_publishers: set[tuple[str, str]] = set()
-        self._pub_velocity = self.create_publisher(JointState, p.joint_commands_topic, 10)
-        self._pub = self.create_publisher(WheelCommand, 'wheel_commands', 10)
         self._pub_limited = (self.create_publisher(TwistStamped, 'cmd_vel_out', 10)
                              if p.publish_limited_velocity else None)
         msg_type = TwistStamped if self.stamped else Twist
         self._cmd_sub = self.create_subscription(msg_type, 'cmd_vel', self._on_cmd_vel, 10)
-        self._state_sub = self.create_subscription(RobotState, 'robot_state', self._on_state, 10)
-        self.sim_time = bool(self.get_parameter('use_sim_time').value)
+        self.sim_time = host is not None or bool(self.get_parameter('use_sim_time').value)
+        self._state_topic = 'the host simulator' if host else self._make_dds_interfaces(p)
+        self.create_timer(GRAPH_CHECK_PERIOD, self._check_cmd_vel_publishers)
+        controlled = [a for a, ok in zip(AXES, self.controller.controllable) if ok]
+        self.get_logger().info(
+            f'{model.kind} from {source}; parameters that differ from the {model.kind} defaults: '
+            f'{", ".join(config.non_defaults(model.params)) or "none"}; '
+            f'cmd_vel ({msg_type.__name__}) -> '
+            + ("the host simulator's inputs, ticked with its steps"
+               if host else 'wheel_commands')
+            + f' [{"V" if self.mode == WheelCommand.VOLTAGE else "N·m"}] at {p.rate:g} Hz; '
+            f'controls {", ".join(controlled)}; '
+            + ('balanced by a gain-scheduled LQR; ' if model.balancing else
+               f'gains {np.round([a.gain for a in axes], 2).tolist()} 1/s; ')
+            + 'velocity limits '
+            f'{[round(a.limits.max_velocity, 3) for a in axes]}; acceleration limits '
+            f'{[round(a.limits.max_acceleration, 2) for a in axes]}')
+
+    def _make_dds_interfaces(self, p: bridge.BridgeParams) -> str:
+        """Wheel command publishers, robot_state and clock subscriptions; the state's topic."""
+        self._pub_velocity = self.create_publisher(JointState, p.joint_commands_topic, 10)
+        self._pub = self.create_publisher(WheelCommand, 'wheel_commands', 10)
+        state_sub = self.create_subscription(RobotState, 'robot_state', self._on_state, 10)
         if self.sim_time:
             # On sim time the loop ticks on /clock itself (one callback per tick instead of a
             # clock update plus a timer), so rclpy's own /clock subscription is switched off;
@@ -84,19 +127,7 @@ class CmdVelBridge(Node):
         else:
             self.create_timer(1.0 / p.rate, lambda: self._on_time(
                 self.get_clock().now().nanoseconds))
-        self.create_timer(GRAPH_CHECK_PERIOD, self._check_cmd_vel_publishers)
-        controlled = [a for a, ok in zip(AXES, self.controller.controllable) if ok]
-        self.get_logger().info(
-            f'{model.kind} from {source}; parameters that differ from the {model.kind} defaults: '
-            f'{", ".join(config.non_defaults(model.params)) or "none"}; '
-            f'cmd_vel ({msg_type.__name__}) -> wheel_commands '
-            f'[{"V" if self.mode == WheelCommand.VOLTAGE else "N·m"}] at {p.rate:g} Hz; '
-            f'controls {", ".join(controlled)}; '
-            + ('balanced by a gain-scheduled LQR; ' if model.balancing else
-               f'gains {np.round([a.gain for a in axes], 2).tolist()} 1/s; ')
-            + 'velocity limits '
-            f'{[round(a.limits.max_velocity, 3) for a in axes]}; acceleration limits '
-            f'{[round(a.limits.max_acceleration, 2) for a in axes]}')
+        return state_sub.topic_name
 
     def _axis_settings(self, axis: int) -> bridge.AxisSettings:
         name = AXES[axis]
@@ -122,6 +153,13 @@ class CmdVelBridge(Node):
                 self.get_logger().warn(message)
 
     def _on_cmd_vel(self, msg: Any) -> None:
+        if self.host is None:
+            self._take_cmd_vel(msg)
+            return
+        with self.host.lock:  # the host's loop thread ticks the bridge
+            self._take_cmd_vel(msg)
+
+    def _take_cmd_vel(self, msg: Any) -> None:
         twist, now = (msg.twist if self.stamped else msg), self.timeline.now_ns
         values = {'linear.x': twist.linear.x, 'linear.y': twist.linear.y,
                   'angular.z': twist.angular.z}
@@ -169,6 +207,17 @@ class CmdVelBridge(Node):
                 self.get_logger().warn(message)
 
     # --- time -----------------------------------------------------------------------------
+    def tick(self, now_ns: int, x: Any, relinearise: bool) -> None:
+        """
+        Hosted: the robot is in state ``x`` at sim time ``now_ns``, before its next step.
+
+        ``relinearise``: update the inverse model's matrix at this state (the host does it at
+        its robot_state rate, as robot_state messages would).
+        """
+        self.predictor.measure(x, now_ns)
+        self._new_state = self._new_state or relinearise
+        self._on_time(now_ns)
+
     def _on_clock(self, msg: Clock) -> None:
         self._on_time(conv.time_to_ns(msg.clock))
 
@@ -222,7 +271,7 @@ class CmdVelBridge(Node):
         fresh = self._cmd_ns is not None and now - self._cmd_ns <= self.timeout_ns
         if self.predictor.x is None:
             if fresh and now - self.timeline.jumped_to_ns > self.timeline.tolerance_ns:
-                self._warn(f'cmd_vel: no robot_state on {self._state_sub.topic_name} yet: is '
+                self._warn(f'cmd_vel: no robot_state on {self._state_topic} yet: is '
                            'a simulator running in this namespace? Not commanding')
             return
         if not self._on_timeline(now) or dt <= 0.0:
@@ -274,8 +323,11 @@ class CmdVelBridge(Node):
 
     def _publish_velocity(self, now_ns: int, stamped: bool = True) -> None:
         """Wheel speeds of the reference twist (inverse kinematics) for the velocity servo."""
-        msg = JointState(name=list(self.joints),
-                         velocity=self.model.inverse_kinematics(self.reference.value).tolist())
+        speeds = self.model.inverse_kinematics(self.reference.value)
+        if self.host is not None:
+            self.host.apply_wheel_speeds(speeds)
+            return
+        msg = JointState(name=list(self.joints), velocity=speeds.tolist())
         msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(now_ns if stamped else 0,
                                                                 1_000_000_000)
         self._pub_velocity.publish(msg)
@@ -283,6 +335,9 @@ class CmdVelBridge(Node):
     def _publish(self, now_ns: int, stamped: bool = True) -> None:
         """Send ``_u``, sent at ``now_ns``; stamped with it, or zero ("now" on arrival)."""
         self.predictor.record(now_ns, self._u)
+        if self.host is not None:
+            self.host.apply_input(self._u)
+            return
         msg = WheelCommand(mode=self.mode, values=self._u.tolist())
         msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(now_ns if stamped else 0,
                                                                 1_000_000_000)

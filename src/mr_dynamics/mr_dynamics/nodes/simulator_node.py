@@ -27,7 +27,8 @@ from std_msgs.msg import Float64MultiArray, Header
 from std_srvs.srv import SetBool
 from tf2_msgs.msg import TFMessage
 
-from .. import config, pacing, snapshot, stability
+from .cmd_vel_bridge_node import CmdVelBridge
+from .. import bridge, config, pacing, snapshot, stability
 from ..node_params import SimulatorParams
 from ..ros import conversions as conv
 from ..ros.params import model_from_node, node_parameters
@@ -61,13 +62,20 @@ class SimulatorNode(Node):
         self._counters = {'rejected_commands': 0, 'saturated_values': 0, 'step_overruns': 0,
                           'steps': 0, 'clock_reanchors': 0}
         self._make_interfaces()
+        self.bridge = self._host_bridge(args) if self.params.cmd_vel_bridge else None
+        self._warned_external = False
         self._rtf_window = (time.perf_counter(), 0)
         self._measured_rtf = 0.0
         self._thread = threading.Thread(target=self._run, name='sim_loop', daemon=True)
 
     # --- set-up ---------------------------------------------------------------------------
     def _read_parameters(self, args: list[str] | None) -> None:
-        p = self.params = node_parameters(self, SimulatorParams, args)
+        hosting = self.has_parameter('cmd_vel_bridge') and \
+            self.get_parameter('cmd_vel_bridge').value is True
+        p = self.params = node_parameters(
+            self, SimulatorParams, args,
+            other_prefixes=('model.', *(bridge.AXIS_PREFIXES if hosting else ())),
+            others=bridge.BridgeParams.names() if hosting else ())
         model, joints, self.robot_source = model_from_node(self, args, p.robot_file, p.joints)
         self._check_dt(model, p.dt, p.integrator, p.unstable_dt)
         self.publish_every = max(1, int(round(1.0 / (p.publish_rate * p.dt))))
@@ -145,6 +153,47 @@ class SimulatorNode(Node):
             self.create_subscription(Clock, '/clock', self._on_clock, CLOCK_IN_QOS)
         self._make_services()
         self._diag_timer = self.create_timer(1.0, self._publish_diagnostics)
+
+    def _host_bridge(self, args: list[str] | None) -> CmdVelBridge:
+        """Make the cmd_vel bridge node of this process, ticked by the loop before each step."""
+        hosted = CmdVelBridge(args, host=self, host_parameters=SimulatorParams.names(),
+                              context=self.context, namespace=self.get_namespace())
+        model = self.sim.model
+        if hosted.get_name() == self.get_name():
+            raise config.ConfigError(
+                f'-r __node:={self.get_name()} renames both nodes of this process (the simulator '
+                'and its hosted cmd_vel_bridge): rename the simulator alone with '
+                f'-r simulator:__node:={self.get_name()}')
+        if hosted.model.state_names != model.state_names or \
+                hosted.model.params != model.params:
+            raise config.ConfigError(
+                f'cmd_vel_bridge: its robot ({hosted.model.kind}) is not the simulator robot '
+                f'({model.kind}): a hosted bridge drives the simulated robot; give both nodes '
+                'the same robot')
+        if hosted.interface == 'velocity' and not self.sim.velocity_commands:
+            raise config.ConfigError('cmd_vel_bridge.command_interface = velocity: this '
+                                     'simulator takes no velocity commands '
+                                     '(velocity_commands is false)')
+        return hosted
+
+    @property
+    def lock(self) -> threading.RLock:
+        """Return the lock the loop holds while stepping (a hosted bridge takes it too)."""
+        return self._lock
+
+    def apply_input(self, u: np.ndarray) -> None:
+        """Hold a hosted bridge's input from this step on (lock held)."""
+        clipped = self.sim.hold(u)
+        self._publish_applied()
+        self._counters['saturated_values'] += clipped
+
+    def apply_wheel_speeds(self, speeds: np.ndarray) -> None:
+        """Servo the wheels to a hosted bridge's speeds [rad/s] (lock held)."""
+        self.sim.hold_velocity(speeds)
+
+    def companions(self) -> list[Node]:
+        """Other nodes of this process, for the executor (a hosted bridge)."""
+        return [self.bridge] if self.bridge is not None else []
 
     def _make_services(self) -> None:
         """
@@ -248,6 +297,12 @@ class SimulatorNode(Node):
             else WheelCommand.EFFORT
 
     def _on_wheel_command(self, msg: WheelCommand) -> None:
+        if self.mode == 'fast' and not self._warned_external:
+            self._warned_external = True
+            self.get_logger().warn(
+                'wheel_commands arrive over DDS in fast mode: a controller in another process '
+                'lags the steps, so its commands act at whatever sim time is current; host the '
+                'bridge here (-p cmd_vel_bridge:=true) for commands synchronous with the steps')
         expected = self._input_mode()
         if msg.mode != expected:
             names = {WheelCommand.EFFORT: 'EFFORT', WheelCommand.VOLTAGE: 'VOLTAGE'}
@@ -368,6 +423,9 @@ class SimulatorNode(Node):
     # --- loop -----------------------------------------------------------------------------
     def _advance(self) -> bool:
         """One step plus whatever publishing falls due; call with the lock held."""
+        if self.bridge is not None:
+            self.bridge.tick(self.sim.time_ns, self.sim.x,
+                             self.sim.step_count % self.publish_every == 0)
         if not self.sim.step():
             if self.sim.fault and not self._fault_logged:
                 self._fault_logged = True

@@ -101,7 +101,8 @@ def _source_of(name: str, args: Sequence[str] | None) -> str:
 
 
 def node_parameters(node: Node, cls: type[P], args: Sequence[str] | None,
-                    other_prefixes: tuple[str, ...] = ('model.',)) -> P:
+                    other_prefixes: tuple[str, ...] = ('model.',),
+                    others: tuple[str, ...] = ()) -> P:
     """
     Return the node's parameters validated against its schema ``cls``, declared to ROS.
 
@@ -109,13 +110,14 @@ def node_parameters(node: Node, cls: type[P], args: Sequence[str] | None,
 
     The node must declare parameters from overrides, so that every given name is seen:
     a name that is neither in ``cls`` nor under ``other_prefixes`` (the robot's ``model.*``)
-    nor rclpy's own is refused with the list of valid ones; a wrong type or value is refused
+    nor rclpy's own nor one of ``others`` (a co-hosted node's, accepted and ignored) is
+    refused with the list of valid ones; a wrong type or value is refused
     with the field, the value and where it came from (config.ConfigError).
     """
     fields = {f.name: f for f in dataclasses.fields(cls)}
     given = {name: _plain(p.value) for name, p in node.get_parameters_by_prefix('').items()}
     unknown = sorted(n for n in given if n not in fields and n not in RCLPY_OWN
-                     and not n.startswith(other_prefixes))
+                     and n not in others and not n.startswith(other_prefixes))
     if unknown:
         raise config.ConfigError(
             f'{_source_of(unknown[0], args)}: unknown parameter(s) {", ".join(unknown)}; valid: '

@@ -49,7 +49,8 @@ def run(name: str, make_node: Callable[[list[str] | None], Node],
 
     A ValueError while building the node (a bad parameter or robot file) prints one line
     ``[name] error: ...`` and exits with code 2. Nodes may define ``start()`` (called before
-    spinning) and ``stop()`` (called before destruction, while the context is still valid).
+    spinning), ``stop()`` (called before destruction, while the context is still valid) and
+    ``companions()`` (other nodes it made, spun by the same executor and destroyed first).
     """
     args = list(args) if args is not None else None
     try:  # unreadable params files: one line naming the file, not rcl's traceback
@@ -63,7 +64,7 @@ def run(name: str, make_node: Callable[[list[str] | None], Node],
     flag = _StopFlag()
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, flag)
-    node = None
+    node, companions = None, []
     executor = make_executor()
     try:
         try:
@@ -71,7 +72,9 @@ def run(name: str, make_node: Callable[[list[str] | None], Node],
         except ValueError as err:
             print(f'[{name}] error: {err}', file=sys.stderr)
             sys.exit(2)
-        executor.add_node(node)
+        companions = node.companions() if hasattr(node, 'companions') else []
+        for each in (node, *companions):
+            executor.add_node(each)
         if hasattr(node, 'start'):
             node.start()
         while not flag.stopping and rclpy.ok():
@@ -82,6 +85,7 @@ def run(name: str, make_node: Callable[[list[str] | None], Node],
         if node is not None:
             if hasattr(node, 'stop'):
                 node.stop()
-            node.destroy_node()
+            for each in (*companions, node):
+                each.destroy_node()
         executor.shutdown()
         rclpy.try_shutdown()
