@@ -30,7 +30,7 @@ from tf2_msgs.msg import TFMessage
 from .cmd_vel_bridge_node import CmdVelBridge
 from .. import bridge, config, pacing, snapshot, stability
 from ..node_params import SimulatorParams
-from ..ros import conversions as conv
+from ..ros import cdr, conversions as conv
 from ..ros.params import model_from_node, node_parameters
 from ..ros.runner import run
 from ..sensors import SensorSpec
@@ -128,12 +128,18 @@ class SimulatorNode(Node):
 
     def _make_interfaces(self) -> None:
         p = self.params
-        self._odom_msg = conv.odometry_message(self.odom_frame, self.base_frame,
-                                               p.pose_covariance_diagonal,
-                                               p.twist_covariance_diagonal)
-        self._truth_msg = conv.odometry_message(self.world_frame, self.base_frame, [0.0] * 6,
-                                                [0.0] * 6)
-        self._tf_msg = TFMessage(transforms=[conv.transform_from_odometry(self._odom_msg)])
+        # The hot messages go out as CDR bytes made here (ros.cdr: several times cheaper than
+        # building and serialising rclpy messages; test/ros/test_cdr.py proves them equal).
+        self._clock_cdr = cdr.ClockEncoder()
+        self._odom_cdr = cdr.OdometryEncoder(
+            self.odom_frame, self.base_frame, conv.diagonal_covariance(p.pose_covariance_diagonal),
+            conv.diagonal_covariance(p.twist_covariance_diagonal))
+        self._truth_cdr = cdr.OdometryEncoder(self.world_frame, self.base_frame)
+        self._tf_cdr = cdr.TFMessageEncoder([(self.odom_frame, self.base_frame)])
+        self._joints_cdr = cdr.JointStateEncoder(self.sim.joint_names)
+        self._state_cdr = cdr.RobotStateEncoder(self.world_frame, self.base_frame,
+                                                self.sim.model.kind, self.sim.joint_names,
+                                                self.sim.model.state_names)
         self._pub_clock = self.create_publisher(Clock, '/clock', 10) if self.publish_clock \
             else None
         self._pub_odom = self.create_publisher(Odometry, 'odom', 10)
@@ -503,34 +509,33 @@ class SimulatorNode(Node):
     def _publish_outputs(self, force: bool = False) -> None:
         """Publish what falls due at this step; messages nobody subscribes to are not built."""
         sim = self.sim
-        step = sim.step_count
-        stamp = conv.stamp(sim.time_ns)
+        step, t = sim.step_count, sim.time_ns
         if self.publish_clock and (force or step % self.clock_every == 0):
-            self._pub_clock.publish(Clock(clock=stamp))
+            self._pub_clock.publish(self._clock_cdr.encode(t))
         if not force and step % self.publish_every:
             return
         model = sim.model
         u = sim.applied_input()
         if self._listened(self._pub_odom) or self.publish_tf:
             vx, vy, wz = sim.odometry_twist
-            odom = conv.fill_odometry(self._odom_msg, stamp, *sim.odometry_pose3d(),
-                                      (vx, vy, 0.0), (0.0, 0.0, wz))
-            self._pub_odom.publish(odom)
+            pose = sim.odometry_pose3d()
+            self._pub_odom.publish(self._odom_cdr.encode(t, *pose, (vx, vy, 0.0),
+                                                         (0.0, 0.0, wz)))
             if self.publish_tf:
-                conv.fill_transform(self._tf_msg.transforms[0], odom)
-                self._pub_tf.publish(self._tf_msg)
+                self._pub_tf.publish(self._tf_cdr.encode(t, [pose]))
         hardware = self._pub_hw is not None and self._listened(self._pub_hw)
         if hardware or self._listened(self._pub_joints):
-            joints = conv.joint_state(stamp, sim.joint_names, sim.joint_positions,
-                                      sim.joint_velocities, snapshot.wheel_efforts(sim, u))
+            joints = self._joints_cdr.encode(t, sim.joint_positions.tolist(),
+                                             sim.joint_velocities.tolist(),
+                                             snapshot.wheel_efforts(sim, u))
             self._pub_joints.publish(joints)
             if hardware:
                 self._pub_hw.publish(joints)
         if self._listened(self._pub_truth):
-            self._pub_truth.publish(conv.fill_odometry(
-                self._truth_msg, stamp, *model.pose3d(sim.x), *model.body_twist3d(sim.x, u)))
+            self._pub_truth.publish(self._truth_cdr.encode(t, *model.pose3d(sim.x),
+                                                           *model.body_twist3d(sim.x, u)))
         if self._listened(self._pub_state):
-            self._pub_state.publish(self._robot_state())
+            self._pub_state.publish(self._state_cdr.encode(snapshot.take(sim)))
 
     @staticmethod
     def _listened(publisher: Any) -> bool:
