@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from mr_dynamics import integrators, models
+from mr_dynamics.simulation import Simulation
 
 
 def end_error(method, dt, robot, u, reference):
@@ -59,3 +60,42 @@ def test_simulate_time_grid_and_callable_input():
     assert len(t) == 11 and t[-1] == pytest.approx(0.1)
     assert seen == pytest.approx(list(t[:-1]))
     assert X[-1, 0] == pytest.approx(0.1)
+
+
+def driving_start(robot):
+    """A moving start (balancing kinds roll self-stable) and inputs at 30 % of the limits."""
+    x0 = robot.moving_state((2.0, 0.0, 0.0)) if robot.balancing else \
+        robot.moving_state((0.4, 0.0, 1.5))
+    u = np.zeros(len(robot.input_names)) if robot.balancing else 0.3 * robot.input_limits()[1]
+    return x0, u
+
+
+@pytest.mark.parametrize('kind', models.KINDS)
+@pytest.mark.parametrize('method', integrators.METHODS)
+def test_unrolled_steppers_give_the_reference_loops_doubles(kind, method):
+    robot = models.create(kind)
+    x0, u = driving_start(robot)
+    reference = {'rk4': integrators._rk4_list, 'euler': integrators._euler_list}[method]
+    advance = integrators.list_stepper(robot, method)
+    x = y = x0.tolist()
+    for _ in range(50):
+        x = advance(x, u.tolist(), 1e-3)
+        y = reference(robot.f_list, y, u.tolist(), 1e-3)
+    assert x == y
+
+
+@pytest.mark.parametrize('kind', models.KINDS)
+def test_simulate_and_simulation_steps_give_the_same_doubles(kind):
+    robot = models.create(kind)
+    x0, u = driving_start(robot)
+    _, X = integrators.simulate(robot, x0, u, 1e-3, 0.5)
+    sim = Simulation(robot, robot.wheel_joint_names, 1e-3, command_timeout=10.0,
+                     odometry_every=7)
+    sim.x = x0
+    sim.hold(u)
+    states = [sim.x.tolist()]
+    for _ in range(500):
+        assert sim.step()
+        states.append(sim.x.tolist())
+    assert np.array(states).tobytes() == X.tobytes()
+    assert not np.array_equal(X[0], X[-1])  # the robot moved

@@ -26,7 +26,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Sequence
+from typing import Callable, cast, Sequence
+
+import numpy as np
+import numpy.typing as npt
 
 from .params import param, ParamsBase
 
@@ -35,6 +38,18 @@ DEFAULT_REFLECTED_INERTIA = 30.0 ** 2 * 1e-6
 
 #: The reference §8.2 gearmotor's stall torque at the wheel, η N K_t V / R_a [N·m].
 DEFAULT_STALL_TORQUE = 0.8 * 30.0 * 0.02 * 12.0 / 2.0
+
+#: ``torque(u_i, w_i) -> τ_i``: one wheel's axle torque [N·m] from its input and rate [rad/s].
+WheelTorque = Callable[[float, float], float]
+FloatArray = npt.NDArray[np.float64]
+#: :data:`WheelTorque` for N robots: ``torque(u, w)`` on arrays of shape (N,), robot j with
+#: its own actuator's parameters.
+BatchTorque = Callable[[FloatArray, FloatArray], FloatArray]
+
+
+def applied_effort(ui: float, wi: float) -> float:
+    """Return the input itself as the torque: an unsaturated source, or a given effort."""
+    return ui
 
 
 @dataclasses.dataclass(frozen=True)
@@ -107,14 +122,26 @@ class TorqueActuator:
         self.reflected_inertia = params.reflected_inertia
         self.input_limit = params.effort_limit
 
+    def wheel_torque_function(self) -> WheelTorque:
+        """Return ``torque(u_i, w_i)``: the input saturated at ``effort_limit``."""
+        lim = self.input_limit
+        if lim == math.inf:
+            return applied_effort
+        # A conditional expression rather than min/max calls: this runs 4 times a step a wheel.
+        return lambda ui, wi: lim if ui > lim else -lim if ui < -lim else ui
+
+    @staticmethod
+    def batch_torque(actuators: Sequence[Actuator]) -> BatchTorque:
+        """:meth:`wheel_torque_function` of each of ``actuators`` at once: the same doubles."""
+        lim = np.array([a.input_limit for a in actuators])
+        low = -lim
+        return lambda u, w: np.minimum(np.maximum(u, low), lim)
+
     def torques(self, u: Sequence[float], w: Sequence[float],
                 s: Sequence[float]) -> tuple[list[float], list[float]]:
         """Wheel torques and actuator-state derivatives (none)."""
-        lim = self.input_limit
-        if lim == math.inf:
-            return list(u), []
-        # Conditional expressions rather than min/max calls: this runs 4 times a step.
-        return [lim if ui > lim else -lim if ui < -lim else ui for ui in u], []
+        torque = self.wheel_torque_function()
+        return [torque(ui, wi) for ui, wi in zip(u, w)], []
 
     def inputs_for_torques(self, tau: Sequence[float], w: Sequence[float]) -> list[float]:
         """Return the inputs that apply the wheel torques ``tau`` (unsaturated): the torques."""
@@ -172,6 +199,24 @@ class DCMotorActuator:
         eta = self.params.gear_efficiency
         return eta if current * w >= 0.0 else 1.0 / eta
 
+    def wheel_torque_function(self) -> WheelTorque | None:
+        """
+        Return ``torque(u_i, w_i)`` through the quasi-static current; None with current states.
+
+        The arithmetic of :meth:`torques`, with the constants bound (the integrators' hot path).
+        """
+        if self.dynamic_current:
+            return None
+        lim, r, emf = self.input_limit, self.params.armature_resistance, self.emf_per_wheel_speed
+        kt, damping = self._torque_per_amp, self._damping
+        eta = self.params.gear_efficiency
+        back_driven = 1.0 / eta
+
+        def torque(ui: float, wi: float) -> float:
+            current = ((lim if ui > lim else -lim if ui < -lim else ui) - emf * wi) / r
+            return (eta if current * wi >= 0.0 else back_driven) * kt * current - damping * wi
+        return torque
+
     def currents(self, u: Sequence[float], w: Sequence[float], s: Sequence[float]) -> list[float]:
         """Armature currents [A]: the states, or quasi-static (V - K_e N ω) / R."""
         if self.dynamic_current:
@@ -180,14 +225,43 @@ class DCMotorActuator:
         emf = self.emf_per_wheel_speed
         return [(v - emf * wi) / r for v, wi in zip(self._voltages(u), w)]
 
+    @staticmethod
+    def batch_torque(actuators: Sequence[Actuator]) -> BatchTorque:
+        """
+        :meth:`wheel_torque_function` of each of ``actuators`` at once: the same doubles.
+
+        ValueError for motors with inductance (their currents are states).
+        """
+        motors = cast(Sequence[DCMotorActuator], actuators)
+        if any(m.dynamic_current for m in motors):
+            raise ValueError('motor.armature_inductance > 0: the current states of DC motors '
+                             'with inductance have no vectorised dynamics (use L = 0)')
+
+        def column(values: Sequence[float]) -> FloatArray:
+            return np.array(values, dtype=float)
+        lim, r = column([m.input_limit for m in motors]), \
+            column([m.params.armature_resistance for m in motors])
+        emf, kt = column([m.emf_per_wheel_speed for m in motors]), \
+            column([m._torque_per_amp for m in motors])
+        damping = column([m._damping for m in motors])
+        eta = column([m.params.gear_efficiency for m in motors])
+        back_driven, low = 1.0 / eta, -lim
+
+        def torque(u: FloatArray, w: FloatArray) -> FloatArray:
+            current = (np.minimum(np.maximum(u, low), lim) - emf * w) / r
+            gear: FloatArray = np.where(current * w >= 0.0, eta, back_driven)
+            return gear * kt * current - damping * w
+        return torque
+
     def torques(self, u: Sequence[float], w: Sequence[float],
                 s: Sequence[float]) -> tuple[list[float], list[float]]:
         """Wheel torques [N·m] and current derivatives [A/s]."""
+        torque = self.wheel_torque_function()
+        if torque is not None:
+            return [torque(ui, wi) for ui, wi in zip(u, w)], []
         i = self.currents(u, w, s)
         kt, damping = self._torque_per_amp, self._damping
         tau = [self._gear_factor(ik, wi) * kt * ik - damping * wi for ik, wi in zip(i, w)]
-        if not self.dynamic_current:
-            return tau, []
         p = self.params
         emf = self.emf_per_wheel_speed
         di = [(v - p.armature_resistance * ik - emf * wi) / p.armature_inductance

@@ -10,6 +10,7 @@ an offline run and a lockstep run of the node give the same numbers.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any, Callable, Union
 
@@ -20,6 +21,7 @@ from .models.base import FloatArray, Model
 METHODS = ('euler', 'rk4')
 InputFunction = Callable[[float, FloatArray], FloatArray]
 ListFunction = Callable[[list[float], list[float]], list[float]]
+ListStep = Callable[[list[float], list[float], float], list[float]]
 
 
 def _euler(f: Callable[[FloatArray, FloatArray], FloatArray], x: FloatArray, u: FloatArray,
@@ -38,10 +40,12 @@ def _rk4(f: Callable[[FloatArray, FloatArray], FloatArray], x: FloatArray, u: Fl
 
 
 def _euler_list(f: ListFunction, x: list[float], u: list[float], dt: float) -> list[float]:
+    """Euler on lists, the reference form of the unrolled steppers (tests hold them to it)."""
     return [xi + dt * ki for xi, ki in zip(x, f(x, u))]
 
 
 def _rk4_list(f: ListFunction, x: list[float], u: list[float], dt: float) -> list[float]:
+    """RK4 on lists, the reference form of the unrolled steppers (tests hold them to it)."""
     half, sixth = 0.5 * dt, dt / 6.0
     k1 = f(x, u)
     k2 = f([a + half * b for a, b in zip(x, k1)], u)
@@ -52,7 +56,41 @@ def _rk4_list(f: ListFunction, x: list[float], u: list[float], dt: float) -> lis
 
 
 _STEPPERS = {'euler': _euler, 'rk4': _rk4}
-_LIST_STEPPERS = {'euler': _euler_list, 'rk4': _rk4_list}
+
+
+def _terms(template: str, n: int) -> str:
+    """``template`` (with ``{i}``) for i = 0..n-1, joined by ', '."""
+    return ', '.join(template.format(i=i) for i in range(n))
+
+
+#: The bodies of the unrolled steppers: _euler_list and _rk4_list with one name per state.
+_UNROLLED_BODIES = {
+    'euler': ['{x} = x', '{a} = f(x, u)', 'return [{euler}]'],
+    'rk4': ['half = 0.5 * dt', 'sixth = dt / 6.0', '{x} = x', '{a} = f(x, u)',
+            '{b} = f([{stage_a}], u)', '{c} = f([{stage_b}], u)', '{d} = f([{stage_c}], u)',
+            'return [{rk4}]'],
+}
+
+
+@functools.lru_cache(maxsize=None)
+def _unrolled_binder(method: str, n: int) -> Callable[[ListFunction], ListStep]:
+    """
+    ``bind(f) -> advance(x, u, dt)``: the list step of ``method`` unrolled for ``n`` states.
+
+    The same expressions, state for state and in the same order, as :func:`_euler_list` and
+    :func:`_rk4_list` (so the same doubles), without their per-stage loops, which cost
+    CPython more than the arithmetic of a small model.
+    """
+    fields = {name: _terms(f'{name}{{i}}', n) + ',' for name in 'xabcd'}
+    fields.update(stage_a=_terms('x{i} + half * a{i}', n), stage_b=_terms('x{i} + half * b{i}', n),
+                  stage_c=_terms('x{i} + dt * c{i}', n), euler=_terms('x{i} + dt * a{i}', n),
+                  rk4=_terms('x{i} + sixth * (a{i} + 2.0 * (b{i} + c{i}) + d{i})', n))
+    body = '\n        '.join(line.format(**fields) for line in _UNROLLED_BODIES[method])
+    source = f'def bind(f):\n    def advance(x, u, dt):\n        {body}\n    return advance\n'
+    namespace: dict[str, Any] = {}
+    exec(compile(source, f'<unrolled {method} for {n} states>', 'exec'), namespace)
+    binder: Callable[[ListFunction], ListStep] = namespace['bind']
+    return binder
 
 
 def stepper(method: str) -> Callable[..., FloatArray]:
@@ -63,22 +101,21 @@ def stepper(method: str) -> Callable[..., FloatArray]:
         raise ValueError(f'method = {method!r}: unknown; valid: {", ".join(METHODS)}') from None
 
 
-def list_stepper(model: Model[Any], method: str
-                 ) -> Callable[[list[float], list[float], float], list[float]]:
+def list_stepper(model: Model[Any], method: str) -> ListStep:
     """
     Return ``advance(x, u, dt) -> x_next`` for ``model`` on plain lists of floats.
 
-    It goes through the model's own ``f_list`` where it declares one (``list_dynamics``: the
-    same arithmetic as the array path, several times less overhead for small systems), else
-    through ``f`` on arrays.
+    It goes through the model's own list dynamics where it declares them (``list_dynamics``:
+    :meth:`~mr_dynamics.models.Model.list_derivative`, the same arithmetic as the array path
+    with several times less overhead for small systems), stepped by the method unrolled for
+    the model's state count; else through ``f`` on arrays.
     """
     stepper(method)  # validates the name
     if not model.list_dynamics:
         array_step = _STEPPERS[method]
         return lambda x, u, dt: array_step(model.f, np.array(x, dtype=float),
                                            np.array(u, dtype=float), dt).tolist()
-    list_step = _LIST_STEPPERS[method]
-    return lambda x, u, dt: list_step(model.f_list, x, u, dt)
+    return _unrolled_binder(method, len(model.state_names))(model.list_derivative())
 
 
 def model_stepper(model: Model[Any], method: str
@@ -101,35 +138,41 @@ def step(model: Model[Any] | Callable[[FloatArray, FloatArray], FloatArray], x: 
     return stepper(method)(model, np.asarray(x, dtype=float), np.asarray(u, dtype=float), dt)
 
 
-def _constant_input(u: FloatArray) -> InputFunction:
-    """Make the input function ``u(t, x)`` that always returns ``u``."""
-    return lambda _t, _x: u
-
-
 def simulate(model: Model[Any], x0: FloatArray, u: Union[FloatArray, InputFunction], dt: float,
              t_end: float, method: str = 'rk4') -> tuple[FloatArray, FloatArray]:
     """
     Integrate from ``x0`` for ``t_end`` [s] with steps ``dt`` [s].
 
-    ``u`` is a constant input array or a callable ``u(t, x)`` evaluated at the start of each
-    step. Returns ``(t, X)``: times ``k dt`` (k = 0..n, n = round(t_end/dt)) and the states
-    (shape (n + 1, len(state_names))), yaw wrapped after every step.
+    ``u`` is a constant input array or a callable ``u(t, x)`` (``x`` an array) evaluated at
+    the start of each step. Returns ``(t, X)``: times ``k dt`` (k = 0..n, n = round(t_end/dt))
+    and the states (shape (n + 1, len(state_names))), yaw wrapped after every step. The steps
+    run on plain lists (:func:`list_stepper`), the same doubles as :class:`Simulation` steps.
     """
     if not dt > 0.0 or not math.isfinite(dt):
         raise ValueError(f'dt = {dt!r}: must be a finite number > 0 [s]')
     n = int(round(t_end / dt))
     if n < 0:
         raise ValueError(f't_end = {t_end!r}: must be >= 0 [s]')
-    advance = model_stepper(model, method)
-    x = np.asarray(x0, dtype=float).copy()
-    if x.shape != (len(model.state_names),):
-        raise ValueError(f'x0 has shape {x.shape}; {model.kind} has {len(model.state_names)} '
-                         f'states {model.state_names}')
-    u_of = u if callable(u) else _constant_input(np.asarray(u, dtype=float))
+    advance = list_stepper(model, method)
+    start = np.asarray(x0, dtype=float)
+    if start.shape != (len(model.state_names),):
+        raise ValueError(f'x0 has shape {start.shape}; {model.kind} has '
+                         f'{len(model.state_names)} states {model.state_names}')
     t = np.arange(n + 1, dtype=float) * dt
-    states = np.empty((n + 1, x.size))
-    states[0] = x
-    for k in range(n):
-        x = model.wrap(advance(x, np.asarray(u_of(t[k], x), dtype=float), dt), in_place=True)
-        states[k + 1] = x
-    return t, states
+    x, wrapped = start.tolist(), model.wrapped_indices
+    flat = list(x)  # one flat list of floats: no container per step for the collector to scan
+    pi, turn = math.pi, 2.0 * math.pi
+    if callable(u):
+        for k in range(n):
+            x = advance(x, np.asarray(u(t[k], np.array(x)), dtype=float).tolist(), dt)
+            for i in wrapped:
+                x[i] = (x[i] + pi) % turn - pi  # wrap_angle, inlined
+            flat.extend(x)
+    else:
+        held = np.asarray(u, dtype=float).tolist()
+        for _ in range(n):
+            x = advance(x, held, dt)
+            for i in wrapped:
+                x[i] = (x[i] + pi) % turn - pi  # wrap_angle, inlined
+            flat.extend(x)
+    return t, np.fromiter(flat, float, len(flat)).reshape(n + 1, start.size)

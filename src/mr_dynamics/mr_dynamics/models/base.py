@@ -11,14 +11,15 @@ states: their twist and wheel speeds come from the input, so those methods take 
 
 from __future__ import annotations
 
+import functools
 import math
-from typing import Any, ClassVar, Generic, Protocol, Sequence, TypeVar
+from typing import Any, Callable, cast, ClassVar, Generic, Protocol, Sequence, TypeVar
 
 import numpy as np
 import numpy.typing as npt
 
 from ._common import ActuatedParams
-from ..actuators import Actuator, make_actuator
+from ..actuators import Actuator, applied_effort, BatchTorque, make_actuator, WheelTorque
 from ..params import ParamsBase
 
 FloatArray = npt.NDArray[np.float64]
@@ -49,6 +50,33 @@ def yaw_quaternion(yaw: float) -> tuple[float, float, float, float]:
 
 
 Twist = tuple[float, float, float]
+#: ``f(x, u) -> dx/dt`` on plain lists of floats.
+ListFunction = Callable[[list[float], list[float]], list[float]]
+#: ``f(X, U) -> dX/dt`` for N robots: states (n_states, N) and inputs (n_inputs, N), a robot a
+#: column, each row a state or input of every robot.
+BatchFunction = Callable[[FloatArray, FloatArray], FloatArray]
+
+#: From this |x| on libm's tanh returns exactly ±1 (fdlibm; 1 - tanh(22) < 2⁻⁶²).
+TANH_SATURATION = 22.0
+
+
+def libm_tanh(values: FloatArray) -> FloatArray:
+    """
+    ``math.tanh`` of each element, bit for bit (``np.tanh`` differs in the last bit).
+
+    Exactly ±1 where |x| >= :data:`TANH_SATURATION`, as libm returns there; ``math.tanh``
+    element by element elsewhere.
+    """
+    out = np.copysign(1.0, values)
+    near = ~(np.abs(values) >= TANH_SATURATION)  # NaN falls here too
+    if near.any():
+        out[near] = np.fromiter(map(math.tanh, values[near].tolist()), float)
+    return out
+
+
+def libm_map(function: Callable[..., float], *arrays: FloatArray) -> FloatArray:
+    """Apply a ``math`` function element by element: its doubles, bit for bit (e.g. atan2)."""
+    return np.fromiter(map(function, *(a.tolist() for a in arrays)), float, arrays[0].size)
 
 
 class Model(Generic[P]):
@@ -88,6 +116,9 @@ class Model(Generic[P]):
     #: ``f_list`` is the kind's own list arithmetic (cheaper than arrays for small states);
     #: otherwise the integrators step ``f`` on arrays.
     list_dynamics: ClassVar[bool] = False
+    #: The kind's module defines its dynamics vectorised over robots (``batch_dynamics``),
+    #: so that :class:`mr_dynamics.batch.Batch` steps many robots of the kind at once.
+    vectorised_dynamics: ClassVar[bool] = False
 
     state_names: tuple[str, ...]
     input_names: tuple[str, ...]
@@ -131,6 +162,26 @@ class Model(Generic[P]):
         """:meth:`f` on plain lists of floats (kinds with small states override it)."""
         dx: list[float] = self.f(np.array(x, dtype=float), np.array(u, dtype=float)).tolist()
         return dx
+
+    @classmethod
+    def batch_dynamics(cls, models: Sequence[Model[Any]]) -> BatchFunction:
+        """
+        Return ``f(X, U)`` for ``models`` (this kind, one robot a column; see BatchFunction).
+
+        For kinds that declare ``vectorised_dynamics``: each column the same IEEE operations,
+        in the same order, as that robot's :meth:`f_list`, so a robot gives the same doubles
+        in a batch as alone. ValueError for configurations it does not cover.
+        """
+        raise ValueError(f'{cls.kind}: no vectorised dynamics (vectorised_dynamics is False)')
+
+    def list_derivative(self) -> ListFunction:
+        """
+        Return ``f_list`` as one function of ``(x, u)``, for the integrators' hot loop.
+
+        Kinds with list dynamics return a closure over their constants (the same doubles as
+        :meth:`f_list`, without its method and attribute lookups).
+        """
+        return self.f_list
 
     def default_state(self) -> FloatArray:
         """Return the rest state at the origin."""
@@ -350,8 +401,9 @@ class WheeledModel(Model[AP]):
     A model whose inputs drive wheels through an actuator (torque source or DC motor).
 
     Subclasses define the mechanical part: ``mech_state_names``, ``wheel_labels``,
-    ``_wheel_speeds(xm)``, ``_f_mech(xm, wheel_speeds, tau, extra) -> list`` (``extra``: the
-    inputs after the actuator's, e.g. steering), ``_kinetic_energy(xm)``,
+    ``_wheel_speeds(xm)``, ``_dynamics(torque)`` (the mechanical derivative as a closure
+    ``f(xm, u)`` in which wheel i's torque is ``torque(u[i], w_i)``; the inputs after the
+    actuator's, e.g. steering, follow in ``u``), ``_kinetic_energy(xm)``,
     ``_dissipation(xm, tau)`` and ``mech_velocity_indices``; the actuator adds its inputs,
     limits and states. ``wheel_angle_indices`` locate the wheel angles in the state.
     """
@@ -400,16 +452,43 @@ class WheeledModel(Model[AP]):
 
     def f_list(self, x: list[float], u: list[float]) -> list[float]:
         """:meth:`f` on plain lists of floats (the fast path of the fixed-step integrators)."""
+        return self._derivative(x, u)
+
+    def list_derivative(self) -> ListFunction:
+        return self._derivative
+
+    @functools.cached_property
+    def _derivative(self) -> ListFunction:
+        """
+        Build the dynamics with the actuator: one closure when it has no states of its own.
+
+        Otherwise the actuator's torques and state derivatives around :attr:`_effort_dynamics`.
+        """
+        torque = self.actuator.wheel_torque_function()
+        if torque is not None:
+            return self._dynamics(torque)
         n, k = self.n_mech, self.n_drive
-        xm = x[:n]
-        wheels = self._wheel_speeds(xm)
-        tau, dxa = self.actuator.torques(u[:k], wheels, x[n:])
-        return self._f_mech(xm, wheels, tau, u[k:]) + dxa
+        speeds, torques, effort = self._wheel_speeds, self.actuator.torques, self._effort_dynamics
+
+        def derivative(x: list[float], u: list[float]) -> list[float]:
+            xm = x[:n]
+            tau, dxa = torques(u[:k], speeds(xm), x[n:])
+            return effort(xm, tau + u[k:]) + dxa
+        return derivative
+
+    @functools.cached_property
+    def _effort_dynamics(self) -> ListFunction:
+        """Build the mechanical derivative with the wheel torques given in place of the inputs."""
+        return self._dynamics(applied_effort)
+
+    @staticmethod
+    def _batch_torque(models: Sequence[Model[Any]]) -> BatchTorque:
+        """Return the wheel torque of every robot's actuator at once (all of one kind)."""
+        actuators = [cast(WheeledModel[Any], m).actuator for m in models]
+        return type(actuators[0]).batch_torque(actuators)
 
     def twist_rate_for_effort(self, x: FloatArray, effort: FloatArray) -> Twist:
-        xm = self._split(x)[0]
-        e, k = self._values(effort), self.n_drive
-        dxm = self._f_mech(xm, self._wheel_speeds(xm), e[:k], e[k:])
+        dxm = self._effort_dynamics(self._split(x)[0], self._values(effort))
         return self.body_twist(np.array(dxm))
 
     def inputs_for_effort(self, x: FloatArray, effort: FloatArray) -> FloatArray:
@@ -465,8 +544,7 @@ class WheeledModel(Model[AP]):
     def _wheel_speeds(self, xm: Sequence[float]) -> list[float]:
         raise NotImplementedError
 
-    def _f_mech(self, xm: Sequence[float], wheels: Sequence[float], tau: Sequence[float],
-                extra: Sequence[float]) -> list[float]:
+    def _dynamics(self, torque: WheelTorque) -> ListFunction:
         raise NotImplementedError
 
     def _kinetic_energy(self, xm: Sequence[float]) -> float:

@@ -33,8 +33,8 @@ import numpy as np
 
 from ._common import (ActuatedParams, motor_field, torque_field, wheel_inertia_field,
                       wheel_radius_field)
-from .base import FloatArray, register, WheeledModel
-from ..actuators import DCMotorParams, TorqueActuatorParams
+from .base import FloatArray, ListFunction, register, WheeledModel
+from ..actuators import DCMotorParams, TorqueActuatorParams, WheelTorque
 from ..friction import GRAVITY
 from ..params import param
 
@@ -161,22 +161,27 @@ class CarLike(WheeledModel[CarLikeParams]):
         return (min(max(p.front_cornering_stiffness * alpha_f, -lim_f), lim_f),
                 min(max(p.rear_cornering_stiffness * alpha_r, -lim_r), lim_r))
 
-    def _f_mech(self, xm: Sequence[float], wheels: Sequence[float], tau: Sequence[float],
-                extra: Sequence[float]) -> list[float]:
+    def _dynamics(self, torque: WheelTorque) -> ListFunction:
         p = self.params
-        command = extra[0]
-        yaw, vx, vy, w, steer = xm[2], xm[3], xm[4], xm[5], xm[6]
-        steer_rate = self._steering_rate(steer, command)
-        drive = tau[0] / p.wheel_radius - self._rolling * math.tanh(vx / p.friction_smoothing)
-        blend = smoothstep((abs(vx) - p.blend_speed_low) /
-                           (p.blend_speed_high - p.blend_speed_low))
-        dyn = self._dynamic(vx, vy, w, steer, drive, xm) if blend > 0.0 else (0.0, 0.0, 0.0)
-        kin = self._kinematic(vx, vy, w, steer, steer_rate, drive) if blend < 1.0 else \
-            (0.0, 0.0, 0.0)
-        vx_dot, vy_dot, w_dot = (blend * a + (1.0 - blend) * b for a, b in zip(dyn, kin))
-        c, s = math.cos(yaw), math.sin(yaw)
-        return [vx * c - vy * s, vx * s + vy * c, w, vx_dot, vy_dot, w_dot, steer_rate,
-                vx / p.wheel_radius]
+        r, rolling, smoothing = p.wheel_radius, self._rolling, p.friction_smoothing
+        low, span = p.blend_speed_low, p.blend_speed_high - p.blend_speed_low
+        steering_rate, dynamic, kinematic = self._steering_rate, self._dynamic, self._kinematic
+        cos, sin, tanh = math.cos, math.sin, math.tanh
+        zero = (0.0, 0.0, 0.0)
+
+        def derivative(x: list[float], u: list[float]) -> list[float]:
+            yaw, vx, vy, w, steer = x[2], x[3], x[4], x[5], x[6]
+            steer_rate = steering_rate(steer, u[1])
+            drive = torque(u[0], vx / r) / r - rolling * tanh(vx / smoothing)
+            blend = smoothstep((abs(vx) - low) / span)
+            dyn = dynamic(vx, vy, w, steer, drive, x) if blend > 0.0 else zero
+            kin = kinematic(vx, vy, w, steer, steer_rate, drive) if blend < 1.0 else zero
+            rest = 1.0 - blend
+            c, s = cos(yaw), sin(yaw)
+            return [vx * c - vy * s, vx * s + vy * c, w, blend * dyn[0] + rest * kin[0],
+                    blend * dyn[1] + rest * kin[1], blend * dyn[2] + rest * kin[2], steer_rate,
+                    vx / r]
+        return derivative
 
     def _dynamic(self, vx: float, vy: float, w: float, steer: float, drive: float,
                  xm: Sequence[float]) -> tuple[float, float, float]:

@@ -25,13 +25,15 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Sequence
+from typing import Any, cast, Sequence
 
 import numpy as np
 
 from ._common import (ActuatedParams, wheel_inertia_field, wheel_radius_field,
                       wheel_separation_field)
-from .base import DifferentialWheels, FloatArray, register, WheeledModel
+from .base import (BatchFunction, DifferentialWheels, FloatArray, libm_tanh, ListFunction, Model,
+                   register, WheeledModel)
+from ..actuators import WheelTorque
 from ..friction import GRAVITY, smooth_sign
 from ..params import param
 
@@ -69,6 +71,7 @@ class DiffDrive(DifferentialWheels, WheeledModel[DiffDriveParams]):
     wheel_angle_indices = (5, 6)
     mech_velocity_indices = (3, 4)
     twist_indices = (3, None, 4)
+    vectorised_dynamics = True
 
     def __init__(self, params: DiffDriveParams) -> None:
         super().__init__(params)
@@ -91,20 +94,54 @@ class DiffDrive(DifferentialWheels, WheeledModel[DiffDriveParams]):
         beta, eps = self.params.viscous_friction, self.params.friction_smoothing
         return [beta * wi + self._breakaway * smooth_sign(wi, eps) for wi in wheel_speeds]
 
-    def _f_mech(self, xm: Sequence[float], wheels: Sequence[float], tau: Sequence[float],
-                extra: Sequence[float]) -> list[float]:
-        _, _, yaw, v, w = xm[:5]
-        w_l, w_r = wheels
-        beta, stick = self.params.viscous_friction, self._breakaway
-        net_l, net_r = tau[0] - beta * w_l, tau[1] - beta * w_r
-        if stick:  # resisting_torques, inlined on this hot path (tests check they agree)
-            eps = self.params.friction_smoothing
-            net_l -= stick * math.tanh(w_l / eps)
-            net_r -= stick * math.tanh(w_r / eps)
-        r, a, mb = self.params.wheel_radius, self.half_track, self.mass_offset
-        v_dot = ((net_l + net_r) / r + mb * w * w) / self.effective_mass
-        w_dot = (a * (net_r - net_l) / r - mb * v * w) / self.effective_inertia
-        return [v * math.cos(yaw), v * math.sin(yaw), w, v_dot, w_dot, w_l, w_r]
+    def _dynamics(self, torque: WheelTorque) -> ListFunction:
+        p = self.params
+        r, a, mb = p.wheel_radius, self.half_track, self.mass_offset
+        mass, inertia = self.effective_mass, self.effective_inertia
+        beta, stick, eps = p.viscous_friction, self._breakaway, p.friction_smoothing
+        cos, sin, tanh = math.cos, math.sin, math.tanh
+
+        def derivative(x: list[float], u: list[float]) -> list[float]:
+            yaw, v, w = x[2], x[3], x[4]
+            w_l, w_r = (v - a * w) / r, (v + a * w) / r
+            net_l, net_r = torque(u[0], w_l) - beta * w_l, torque(u[1], w_r) - beta * w_r
+            if stick:  # resisting_torques, inlined on this hot path (tests check they agree)
+                net_l -= stick * tanh(w_l / eps)
+                net_r -= stick * tanh(w_r / eps)
+            v_dot = ((net_l + net_r) / r + mb * w * w) / mass
+            w_dot = (a * (net_r - net_l) / r - mb * v * w) / inertia
+            return [v * cos(yaw), v * sin(yaw), w, v_dot, w_dot, w_l, w_r]
+        return derivative
+
+    @classmethod
+    def batch_dynamics(cls, models: Sequence[Model[Any]]) -> BatchFunction:
+        robots = cast(Sequence[DiffDrive], models)
+
+        def column(values: Sequence[float]) -> FloatArray:
+            return np.array(values, dtype=float)
+        r = column([m.params.wheel_radius for m in robots])
+        a, mb = column([m.half_track for m in robots]), column([m.mass_offset for m in robots])
+        mass = column([m.effective_mass for m in robots])
+        inertia = column([m.effective_inertia for m in robots])
+        beta = column([m.params.viscous_friction for m in robots])
+        stick, eps = column([m._breakaway for m in robots]), \
+            column([m.params.friction_smoothing for m in robots])
+        torque, sticks = cls._batch_torque(models), stick != 0.0
+        some_stick, all_stick = bool(sticks.any()), bool(sticks.all())
+
+        def derivative(x: FloatArray, u: FloatArray) -> FloatArray:
+            yaw, v, w = x[2], x[3], x[4]
+            w_l, w_r = (v - a * w) / r, (v + a * w) / r
+            net_l, net_r = torque(u[0], w_l) - beta * w_l, torque(u[1], w_r) - beta * w_r
+            if some_stick:  # only the robots with Coulomb or rolling friction, as f_list
+                rubbed_l = net_l - stick * libm_tanh(w_l / eps)
+                rubbed_r = net_r - stick * libm_tanh(w_r / eps)
+                net_l = rubbed_l if all_stick else np.where(sticks, rubbed_l, net_l)
+                net_r = rubbed_r if all_stick else np.where(sticks, rubbed_r, net_r)
+            v_dot = ((net_l + net_r) / r + mb * w * w) / mass
+            w_dot = (a * (net_r - net_l) / r - mb * v * w) / inertia
+            return np.array([v * np.cos(yaw), v * np.sin(yaw), w, v_dot, w_dot, w_l, w_r])
+        return derivative
 
     def _kinetic_energy(self, xm: Sequence[float]) -> float:
         v, w = xm[3], xm[4]

@@ -27,14 +27,19 @@ eigenvalue is about r² c_κ N / (v_ε I_0), so RK4 needs dt below 2.78 v_ε I_0
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 from ._common import (ActuatedParams, wheel_inertia_field, wheel_radius_field,
                       wheel_separation_field)
-from .base import DifferentialWheels, FloatArray, Model, register, WheeledModel
+from .base import DifferentialWheels, FloatArray, ListFunction, Model, register, WheeledModel
+from ..actuators import WheelTorque
 from ..friction import GRAVITY
 from ..params import param
+
+#: One tyre's (F_x [N], F_y [N], slip ratio κ, slip angle α [rad]).
+TyreForce = tuple[float, float, float, float]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -95,41 +100,53 @@ class DiffDriveSlip(DifferentialWheels, WheeledModel[DiffDriveSlipParams]):
     def _wheel_speeds(self, xm: Sequence[float]) -> list[float]:
         return [xm[6], xm[7]]
 
-    def tyre_forces(self, xm: Sequence[float]) -> list[tuple[float, float, float, float]]:
-        """Per wheel (left, right): (F_x, F_y [N], slip ratio κ, slip angle α [rad])."""
+    @functools.cached_property
+    def _tyre(self) -> Callable[[float, float, float], TyreForce]:
+        """``tyre(v_cx, v_cy, spin)``: one wheel's (F_x, F_y [N], κ, α [rad]) (linear, circle)."""
         p = self.params
-        vx, vy, w = xm[3], xm[4], xm[5]
-        a, r, eps, load = self.half_track, p.wheel_radius, p.slip_velocity_floor, self.wheel_load
-        limit = p.friction_coefficient * load
-        forces = []
-        for v_cx, spin in ((vx - a * w, xm[6]), (vx + a * w, xm[7])):
+        r, eps = p.wheel_radius, p.slip_velocity_floor
+        limit = p.friction_coefficient * self.wheel_load
+        longitudinal = p.longitudinal_stiffness * self.wheel_load
+        lateral = -p.cornering_stiffness * self.wheel_load
+        atan2, hypot = math.atan2, math.hypot
+
+        def tyre(v_cx: float, v_cy: float, spin: float) -> TyreForce:
             rolling = r * spin
             kappa = (rolling - v_cx) / max(abs(rolling), abs(v_cx), eps)
-            alpha = math.atan2(vy, max(abs(v_cx), eps))
-            fx = p.longitudinal_stiffness * load * kappa
-            fy = -p.cornering_stiffness * load * alpha
-            total = math.hypot(fx, fy)
+            alpha = atan2(v_cy, max(abs(v_cx), eps))
+            fx, fy = longitudinal * kappa, lateral * alpha
+            total = hypot(fx, fy)
             if total > limit:  # friction circle
                 fx, fy = fx * limit / total, fy * limit / total
-            forces.append((fx, fy, kappa, alpha))
-        return forces
+            return fx, fy, kappa, alpha
+        return tyre
 
-    def _f_mech(self, xm: Sequence[float], wheels: Sequence[float], tau: Sequence[float],
-                extra: Sequence[float]) -> list[float]:
+    def tyre_forces(self, xm: Sequence[float]) -> list[TyreForce]:
+        """Per wheel (left, right): (F_x, F_y [N], slip ratio κ, slip angle α [rad])."""
+        vx, vy, w, a = xm[3], xm[4], xm[5], self.half_track
+        return [self._tyre(vx - a * w, vy, xm[6]), self._tyre(vx + a * w, vy, xm[7])]
+
+    def _dynamics(self, torque: WheelTorque) -> ListFunction:
         p = self.params
-        yaw, vx, vy, w = xm[2], xm[3], xm[4], xm[5]
-        (fxl, fyl, _, _), (fxr, fyr, _, _) = self.tyre_forces(xm)
-        m, b, a, r = p.mass, p.cog_offset, self.half_track, p.wheel_radius
-        drag = self._rolling * math.tanh(vx / p.friction_smoothing)
-        lateral = fyl + fyr
-        w_dot = (a * (fxr - fxl) - b * lateral) / p.inertia
-        vx_dot = (fxl + fxr - drag) / m + (vy + b * w) * w
-        vy_dot = lateral / m - vx * w - b * w_dot
-        i0, beta = self.total_wheel_inertia, p.viscous_friction
-        c, s = math.cos(yaw), math.sin(yaw)
-        return [vx * c - vy * s, vx * s + vy * c, w, vx_dot, vy_dot, w_dot,
-                (tau[0] - beta * wheels[0] - r * fxl) / i0,
-                (tau[1] - beta * wheels[1] - r * fxr) / i0, wheels[0], wheels[1]]
+        m, b, a, r, inertia = p.mass, p.cog_offset, self.half_track, p.wheel_radius, p.inertia
+        rolling, smoothing = self._rolling, p.friction_smoothing
+        i0, beta, tyre = self.total_wheel_inertia, p.viscous_friction, self._tyre
+        cos, sin, tanh = math.cos, math.sin, math.tanh
+
+        def derivative(x: list[float], u: list[float]) -> list[float]:
+            yaw, vx, vy, w, spin_l, spin_r = x[2], x[3], x[4], x[5], x[6], x[7]
+            fxl, fyl, _, _ = tyre(vx - a * w, vy, spin_l)
+            fxr, fyr, _, _ = tyre(vx + a * w, vy, spin_r)
+            drag = rolling * tanh(vx / smoothing)
+            lateral = fyl + fyr
+            w_dot = (a * (fxr - fxl) - b * lateral) / inertia
+            vx_dot = (fxl + fxr - drag) / m + (vy + b * w) * w
+            vy_dot = lateral / m - vx * w - b * w_dot
+            c, s = cos(yaw), sin(yaw)
+            return [vx * c - vy * s, vx * s + vy * c, w, vx_dot, vy_dot, w_dot,
+                    (torque(u[0], spin_l) - beta * spin_l - r * fxl) / i0,
+                    (torque(u[1], spin_r) - beta * spin_r - r * fxr) / i0, spin_l, spin_r]
+        return derivative
 
     def _kinetic_energy(self, xm: Sequence[float]) -> float:
         p = self.params

@@ -18,13 +18,15 @@ K_ω = η N K_t r / (a R_a b_e), with b_e = η N² K_t K_e / R_a + N² b_m + β.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
-from typing import TYPE_CHECKING
+from typing import Any, cast, Sequence, TYPE_CHECKING
 
 import numpy as np
 
 from ._common import wheel_radius_field, wheel_separation_field
-from .base import DifferentialWheels, FloatArray, Model, register, Twist
+from .base import (BatchFunction, DifferentialWheels, FloatArray, ListFunction, Model, register,
+                   Twist)
 from ..params import param, ParamsBase
 
 if TYPE_CHECKING:
@@ -67,6 +69,8 @@ class FirstOrder(DifferentialWheels, Model[FirstOrderParams]):
     input_units = ('command units', 'command units')
     wheel_joint_names = ('left_wheel_joint', 'right_wheel_joint')
     twist_indices = (3, None, 4)
+    list_dynamics = True
+    vectorised_dynamics = True
 
     def __init__(self, params: FirstOrderParams) -> None:
         super().__init__(params)
@@ -80,20 +84,65 @@ class FirstOrder(DifferentialWheels, Model[FirstOrderParams]):
         vmax, wmax = self.params.linear_command_limit, self.params.angular_command_limit
         return min(max(float(u[0]), -vmax), vmax), min(max(float(u[1]), -wmax), wmax)
 
-    def _derivative(self, x: FloatArray, u_v: float, u_w: float) -> FloatArray:
+    def _dynamics(self, saturate: bool) -> ListFunction:
+        """Return the derivative as a closure over the constants (commands saturated or not)."""
         p = self.params
-        yaw, v, w = float(x[2]), float(x[3]), float(x[4])
         r, a = p.wheel_radius, self.half_track
-        return np.array([v * math.cos(yaw), v * math.sin(yaw), w,
-                         (p.linear_gain * u_v - v) / p.linear_time_constant,
-                         (p.angular_gain * u_w - w) / p.angular_time_constant,
-                         (v - a * w) / r, (v + a * w) / r])
+        k_v, tau_v, k_w, tau_w = (p.linear_gain, p.linear_time_constant, p.angular_gain,
+                                  p.angular_time_constant)
+        vmax, wmax = (p.linear_command_limit, p.angular_command_limit) if saturate else \
+            (math.inf, math.inf)
+        cos, sin = math.cos, math.sin
+
+        def derivative(x: list[float], u: list[float]) -> list[float]:
+            yaw, v, w, u_v, u_w = x[2], x[3], x[4], u[0], u[1]
+            u_v = vmax if u_v > vmax else -vmax if u_v < -vmax else u_v
+            u_w = wmax if u_w > wmax else -wmax if u_w < -wmax else u_w
+            return [v * cos(yaw), v * sin(yaw), w, (k_v * u_v - v) / tau_v,
+                    (k_w * u_w - w) / tau_w, (v - a * w) / r, (v + a * w) / r]
+        return derivative
+
+    @functools.cached_property
+    def _derivative(self) -> ListFunction:
+        return self._dynamics(saturate=True)
+
+    @classmethod
+    def batch_dynamics(cls, models: Sequence[Model[Any]]) -> BatchFunction:
+        robots = cast(Sequence[FirstOrder], models)
+
+        def column(values: Sequence[float]) -> FloatArray:
+            return np.array(values, dtype=float)
+        r, a = column([m.params.wheel_radius for m in robots]), \
+            column([m.half_track for m in robots])
+        k_v, tau_v = column([m.params.linear_gain for m in robots]), \
+            column([m.params.linear_time_constant for m in robots])
+        k_w, tau_w = column([m.params.angular_gain for m in robots]), \
+            column([m.params.angular_time_constant for m in robots])
+        vmax, wmax = column([m.params.linear_command_limit for m in robots]), \
+            column([m.params.angular_command_limit for m in robots])
+
+        def derivative(x: FloatArray, u: FloatArray) -> FloatArray:
+            yaw, v, w = x[2], x[3], x[4]
+            u_v = np.minimum(np.maximum(u[0], -vmax), vmax)
+            u_w = np.minimum(np.maximum(u[1], -wmax), wmax)
+            return np.array([v * np.cos(yaw), v * np.sin(yaw), w, (k_v * u_v - v) / tau_v,
+                             (k_w * u_w - w) / tau_w, (v - a * w) / r, (v + a * w) / r])
+        return derivative
 
     def f(self, x: FloatArray, u: FloatArray) -> FloatArray:
-        return self._derivative(x, *self._saturated(u))
+        return np.array(self._derivative(np.asarray(x, dtype=float).tolist(),
+                                         np.asarray(u, dtype=float).tolist()))
+
+    def f_list(self, x: list[float], u: list[float]) -> list[float]:
+        return self._derivative(x, u)
+
+    def list_derivative(self) -> ListFunction:
+        return self._derivative
 
     def twist_rate_for_effort(self, x: FloatArray, effort: FloatArray) -> Twist:
-        return self.body_twist(self._derivative(x, float(effort[0]), float(effort[1])))
+        dx = self._dynamics(saturate=False)(np.asarray(x, dtype=float).tolist(),
+                                            np.asarray(effort, dtype=float).tolist())
+        return self.body_twist(np.array(dx))
 
     def velocity_indices(self) -> tuple[int, ...]:
         return (3, 4)

@@ -22,8 +22,8 @@ from typing import ClassVar, Sequence, TYPE_CHECKING, TypeVar
 import numpy as np
 
 from ._common import ActuatedParams, motor_field, torque_field, wheel_inertia_field
-from .base import FloatArray, WheeledModel
-from ..actuators import DCMotorParams, TorqueActuatorParams
+from .base import FloatArray, ListFunction, WheeledModel
+from ..actuators import DCMotorParams, TorqueActuatorParams, WheelTorque
 from ..params import param
 
 
@@ -52,6 +52,14 @@ class HolonomicParams(ActuatedParams):
 
 
 HP = TypeVar('HP', bound=HolonomicParams)
+
+
+def _dot(row: Sequence[float], values: Sequence[float]) -> float:
+    """Σ row_i values_i, summed left to right (as the vectorised dynamics sum)."""
+    total = row[0] * values[0]
+    for a, b in zip(row[1:], values[1:]):
+        total += a * b
+    return total
 
 
 class HolonomicWheeledModel(WheeledModel[HP]):
@@ -92,19 +100,23 @@ class HolonomicWheeledModel(WheeledModel[HP]):
         vx, vy, w = xm[3], xm[4], xm[5]
         return [a * vx + b * vy + c * w for a, b, c in self._j]
 
-    def _f_mech(self, xm: Sequence[float], wheels: Sequence[float], tau: Sequence[float],
-                extra: Sequence[float]) -> list[float]:
-        yaw, vx, vy, w = xm[2], xm[3], xm[4], xm[5]
-        beta, m = self.params.viscous_friction, self.params.mass
-        net = [t - beta * wi for t, wi in zip(tau, wheels)]
+    def _dynamics(self, torque: WheelTorque) -> ListFunction:
+        p = self.params
+        beta, m, jacobian = p.viscous_friction, p.mass, self._j
         dx, dy, dw = self._body_friction
-        force = [sum(j * n for j, n in zip(row, net)) for row in self._jt]
-        force[0] += m * w * vy - dx * vx
-        force[1] += -m * w * vx - dy * vy
-        force[2] -= dw * w
-        accel = [sum(a * f for a, f in zip(row, force)) for row in self._m_inv]
-        c, s = math.cos(yaw), math.sin(yaw)
-        return [vx * c - vy * s, vx * s + vy * c, w, *accel, *wheels]
+        force_rows, accel_rows = self._jt, self._m_inv
+        cos, sin = math.cos, math.sin
+
+        def derivative(x: list[float], u: list[float]) -> list[float]:
+            yaw, vx, vy, w = x[2], x[3], x[4], x[5]
+            wheels = [a * vx + b * vy + c * w for a, b, c in jacobian]
+            net = [torque(ui, wi) - beta * wi for ui, wi in zip(u, wheels)]
+            f0, f1, f2 = [_dot(row, net) for row in force_rows]
+            force = [f0 + (m * w * vy - dx * vx), f1 + (-m * w * vx - dy * vy), f2 - dw * w]
+            accel = [_dot(row, force) for row in accel_rows]
+            c, s = cos(yaw), sin(yaw)
+            return [vx * c - vy * s, vx * s + vy * c, w, *accel, *wheels]
+        return derivative
 
     def _kinetic_energy(self, xm: Sequence[float]) -> float:
         nu = np.array(xm[3:6])

@@ -47,13 +47,14 @@ balanced (:mod:`mr_dynamics.balance`).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from typing import Callable, Sequence
 
 import numpy as np
 
 from . import one_wheel_equations as equations
-from .base import FloatArray, Model, register, Twist
+from .base import FloatArray, ListFunction, Model, register, Twist
 from ..friction import GRAVITY
 from ..params import param, ParamsBase
 
@@ -179,18 +180,36 @@ class OneWheel(Model[OneWheelParams]):
 
     def f_list(self, x: list[float], u: list[float]) -> list[float]:
         """:meth:`f` on plain lists of floats (the fast path of the fixed-step integrators)."""
-        yaw, lean, yaw_rate, lean_rate, spin_rate, rotor_rate = x[2], x[3], *x[6:10]
-        drive, reaction = self._saturated(u)
-        sin_lean, cos_lean = math.sin(lean), math.cos(lean)
-        u3 = yaw_rate * cos_lean
-        u1_dot, u2_dot, u3_dot, u4_dot = equations.accelerations(
-            lean, lean_rate, spin_rate + yaw_rate * sin_lean, u3, rotor_rate, drive, reaction,
-            self.rolling_torque(spin_rate), self._constants)
-        yaw_accel = (u3_dot + u3 * sin_lean * lean_rate / cos_lean) / cos_lean
-        spin_accel = u2_dot - yaw_accel * sin_lean - yaw_rate * cos_lean * lean_rate
-        speed = self.params.wheel_radius * spin_rate
-        return [speed * math.cos(yaw), speed * math.sin(yaw), yaw_rate, lean_rate, spin_rate,
-                rotor_rate, yaw_accel, u1_dot, spin_accel, u4_dot]
+        return self._derivative(x, u)
+
+    def list_derivative(self) -> ListFunction:
+        return self._derivative
+
+    @functools.cached_property
+    def _derivative(self) -> ListFunction:
+        """Build the derivative as a closure over the constants (see the module docstring)."""
+        (drive_max, reaction_max), constants = self._limits, self._constants
+        radius, rolling = self.params.wheel_radius, self.rolling_torque
+        accelerations, sin, cos = equations.accelerations, math.sin, math.cos
+
+        def derivative(x: list[float], u: list[float]) -> list[float]:
+            yaw, lean, yaw_rate, lean_rate, spin_rate, rotor_rate = x[2], x[3], *x[6:10]
+            drive, reaction = u[0], u[1]
+            drive = drive_max if drive > drive_max else -drive_max if drive < -drive_max \
+                else drive
+            reaction = reaction_max if reaction > reaction_max else -reaction_max \
+                if reaction < -reaction_max else reaction
+            sin_lean, cos_lean = sin(lean), cos(lean)
+            u3 = yaw_rate * cos_lean
+            u1_dot, u2_dot, u3_dot, u4_dot = accelerations(
+                lean, lean_rate, spin_rate + yaw_rate * sin_lean, u3, rotor_rate, drive,
+                reaction, rolling(spin_rate), constants)
+            yaw_accel = (u3_dot + u3 * sin_lean * lean_rate / cos_lean) / cos_lean
+            spin_accel = u2_dot - yaw_accel * sin_lean - yaw_rate * cos_lean * lean_rate
+            speed = radius * spin_rate
+            return [speed * cos(yaw), speed * sin(yaw), yaw_rate, lean_rate, spin_rate,
+                    rotor_rate, yaw_accel, u1_dot, spin_accel, u4_dot]
+        return derivative
 
     def fault(self, x: FloatArray) -> str:
         lean = float(x[LEAN])

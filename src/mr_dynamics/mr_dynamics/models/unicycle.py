@@ -16,12 +16,15 @@ The twist and wheel speeds are the input's, so ``body_twist``, ``wheel_speeds`` 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
+from typing import Any, cast, Sequence
 
 import numpy as np
 
 from ._common import wheel_radius_field, wheel_separation_field
-from .base import DifferentialWheels, FloatArray, Model, register, Twist
+from .base import (BatchFunction, DifferentialWheels, FloatArray, ListFunction, Model, register,
+                   Twist)
 from ..params import param, ParamsBase
 
 
@@ -62,6 +65,8 @@ class Unicycle(DifferentialWheels, Model[UnicycleParams]):
     input_units = ('m/s', 'rad/s')
     wheel_joint_names = ('left_wheel_joint', 'right_wheel_joint')
     kinematic = True
+    list_dynamics = True
+    vectorised_dynamics = True
 
     def __init__(self, params: UnicycleParams) -> None:
         super().__init__(params)
@@ -76,11 +81,43 @@ class Unicycle(DifferentialWheels, Model[UnicycleParams]):
         return min(max(float(u[0]), -vmax), vmax), min(max(float(u[1]), -wmax), wmax)
 
     def f(self, x: FloatArray, u: FloatArray) -> FloatArray:
-        v, w = self._saturated(u)
-        yaw = float(x[2])
+        return np.array(self._derivative(np.asarray(x, dtype=float).tolist(),
+                                         np.asarray(u, dtype=float).tolist()))
+
+    def f_list(self, x: list[float], u: list[float]) -> list[float]:
+        return self._derivative(x, u)
+
+    def list_derivative(self) -> ListFunction:
+        return self._derivative
+
+    @functools.cached_property
+    def _derivative(self) -> ListFunction:
+        """Build the pose and wheel-angle rates under the saturated input, constants bound."""
         r, a = self.params.wheel_radius, self.half_track
-        return np.array([v * math.cos(yaw), v * math.sin(yaw), w, (v - a * w) / r,
-                         (v + a * w) / r])
+        vmax, wmax = self.params.max_linear_velocity, self.params.max_angular_velocity
+        cos, sin = math.cos, math.sin
+
+        def derivative(x: list[float], u: list[float]) -> list[float]:
+            v, w, yaw = u[0], u[1], x[2]
+            v = vmax if v > vmax else -vmax if v < -vmax else v
+            w = wmax if w > wmax else -wmax if w < -wmax else w
+            return [v * cos(yaw), v * sin(yaw), w, (v - a * w) / r, (v + a * w) / r]
+        return derivative
+
+    @classmethod
+    def batch_dynamics(cls, models: Sequence[Model[Any]]) -> BatchFunction:
+        robots = cast(Sequence[Unicycle], models)
+        r = np.array([m.params.wheel_radius for m in robots])
+        a = np.array([m.half_track for m in robots])
+        vmax = np.array([m.params.max_linear_velocity for m in robots])
+        wmax = np.array([m.params.max_angular_velocity for m in robots])
+
+        def derivative(x: FloatArray, u: FloatArray) -> FloatArray:
+            v = np.minimum(np.maximum(u[0], -vmax), vmax)
+            w = np.minimum(np.maximum(u[1], -wmax), wmax)
+            return np.array([v * np.cos(x[2]), v * np.sin(x[2]), w, (v - a * w) / r,
+                             (v + a * w) / r])
+        return derivative
 
     def body_twist(self, x: FloatArray, u: FloatArray | None = None) -> Twist:
         v, w = self._saturated(_need_input(u, 'body_twist'))

@@ -1,0 +1,172 @@
+# Copyright 2026 mr_dynamics developers
+# SPDX-License-Identifier: Apache-2.0
+"""The batch API: N robots of one kind stepped together give each robot's own doubles."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mr_dynamics import batch, integrators, models
+from mr_dynamics.models.base import libm_map, libm_tanh, TANH_SATURATION
+
+STEPS = 2000
+DT = 1e-3
+ROBOTS = 6
+
+#: Per vectorised kind: parameter sets that vary every robot (actuators, friction on and off).
+VARIANTS: dict[str, list[dict[str, object]]] = {
+    'diff_drive': [
+        {'actuator': 'torque', 'coulomb_friction': 0.0, 'rolling_resistance': 0.0},
+        {'actuator': 'torque', 'coulomb_friction': 0.02, 'rolling_resistance': 0.015},
+        {'actuator': 'dc_motor', 'coulomb_friction': 0.01, 'rolling_resistance': 0.015},
+        {'actuator': 'dc_motor', 'coulomb_friction': 0.0, 'rolling_resistance': 0.0}],
+    'unicycle': [{}],
+    'first_order': [{}],
+}
+VECTORISED = [kind for kind in models.KINDS if models.model_class(kind).vectorised_dynamics]
+
+
+def varied_robots(kind: str, base: dict[str, object], rng: np.random.Generator
+                  ) -> list[models.Model]:
+    """ROBOTS models of ``kind`` whose positive top-level numbers are scaled by 0.8-1.25."""
+    cls = models.model_class(kind)
+    defaults = cls.Params()
+    robots = []
+    for _ in range(ROBOTS):
+        params = dict(base)
+        for name in cls.Params.numeric_names():
+            value = getattr(defaults, name, None)
+            if name not in params and isinstance(value, float) and 0.0 < value < math.inf:
+                params[name] = value * float(rng.uniform(0.8, 1.25))
+        robots.append(models.create(kind, **params))
+    return robots
+
+
+def random_start(group: batch.Batch, rng: np.random.Generator) -> np.ndarray:
+    """Rest states with random twists (the twist states only), so that yaw wraps."""
+    x0 = group.default_states()
+    for j, robot in enumerate(group.models):
+        for index, scale in zip(robot.twist_indices, (1.0, 0.3, 4.0)):
+            if index is not None:
+                x0[j, index] = rng.uniform(-scale, scale)
+    return x0
+
+
+def random_inputs(group: batch.Batch, rng: np.random.Generator) -> np.ndarray:
+    """Inputs beyond the limits on some robots (saturation) and small on others."""
+    high = np.array([robot.input_limits()[1] for robot in group.models])
+    return rng.uniform(-1.5, 1.5, high.shape) * high
+
+
+def test_the_vectorised_kinds_are_declared_and_include_diff_drive():
+    assert 'diff_drive' in VECTORISED
+    assert batch.VECTORISED_KINDS == tuple(VECTORISED)
+    assert set(VARIANTS) == set(VECTORISED)  # a newly vectorised kind needs its variants here
+
+
+@pytest.mark.parametrize('kind', models.KINDS)
+def test_every_kind_is_batched_or_refused_by_name(kind):
+    robots = [models.create(kind) for _ in range(2)]
+    if kind in VECTORISED:
+        assert batch.Batch(robots).size == 2
+    else:
+        with pytest.raises(ValueError, match=f"kind '{kind}' has no vectorised dynamics"):
+            batch.Batch(robots)
+
+
+@pytest.mark.parametrize('kind, variant', [(k, i) for k in VECTORISED
+                                           for i in range(len(VARIANTS[k]))])
+def test_a_robot_in_a_batch_follows_its_own_trajectory_bit_for_bit(kind, variant):
+    rng = np.random.default_rng(13 + variant)
+    group = batch.Batch(varied_robots(kind, VARIANTS[kind][variant], rng))
+    x0, u = random_start(group, rng), random_inputs(group, rng)
+    t, X = group.simulate(x0, u, DT, STEPS * DT)
+    assert X.shape == (STEPS + 1, ROBOTS, len(group.state_names))
+    wrapped = False
+    for j, robot in enumerate(group.models):
+        t_alone, alone = integrators.simulate(robot, x0[j], u[j], DT, STEPS * DT)
+        np.testing.assert_array_equal(t, t_alone)
+        assert alone.tobytes() == X[:, j].tobytes(), f'robot {j} left its own doubles'
+        wrapped |= bool(np.any(np.abs(np.diff(alone[:, 2])) > math.pi))
+    assert wrapped, 'no yaw wrapped: the test would not see a wrapping mismatch'
+
+
+@pytest.mark.parametrize('kind', VECTORISED)
+def test_step_is_one_step_of_simulate_and_of_list_stepper(kind):
+    rng = np.random.default_rng(5)
+    group = batch.Batch(varied_robots(kind, VARIANTS[kind][-1], rng))
+    x0, u = random_start(group, rng), random_inputs(group, rng)
+    stepped = group.step(x0, u, DT)
+    assert stepped.tobytes() == group.simulate(x0, u, DT, DT)[1][1].tobytes()
+    assert group.advance(x0.T.copy(), u.T.copy(), DT).T.tobytes() == stepped.tobytes()
+    for j, robot in enumerate(group.models):
+        alone = integrators.list_stepper(robot, 'rk4')(x0[j].tolist(), u[j].tolist(), DT)
+        alone[2] = models.wrap_angle(alone[2])
+        assert stepped[j].tolist() == alone
+
+
+def test_euler_and_a_callable_input_match_the_robots_alone():
+    rng = np.random.default_rng(3)
+    group = batch.Batch(varied_robots('diff_drive', VARIANTS['diff_drive'][2], rng))
+    x0 = random_start(group, rng)
+
+    def inputs(t, X):
+        return np.column_stack([np.full(ROBOTS, 6.0 * math.sin(5.0 * t)), X[:, 3] * 2.0])
+    _, X = group.simulate(x0, inputs, DT, 0.3, method='euler')
+    for j, robot in enumerate(group.models):
+        _, alone = integrators.simulate(
+            robot, x0[j], lambda t, x: inputs(t, x[None, :].repeat(ROBOTS, 0))[0], DT, 0.3,
+            method='euler')
+        assert alone.tobytes() == X[:, j].tobytes()
+
+
+def test_libm_helpers_give_math_s_doubles():
+    rng = np.random.default_rng(7)
+    values = np.concatenate([rng.normal(0.0, s, 4000) for s in (1e-3, 1.0, 10.0, 40.0)]
+                            + [np.array([0.0, -0.0, TANH_SATURATION, -TANH_SATURATION,
+                                         math.inf, -math.inf, 700.0])])
+    expected = np.array([math.tanh(v) for v in values])
+    assert libm_tanh(values).tobytes() == expected.tobytes()
+    other = rng.normal(0.0, 3.0, values.size)
+    assert libm_map(math.atan2, values, other).tolist() == [
+        math.atan2(a, b) for a, b in zip(values, other)]
+
+
+@pytest.mark.parametrize('field, values, message', [
+    ('X', np.zeros((3, 7)), r'X has shape \(3, 7\); expected \(2, 7\)'),
+    ('X', np.zeros((2, 5)), r'X has shape \(2, 5\); expected \(2, 7\)'),
+    ('U', np.zeros((2, 3)), r'U has shape \(2, 3\); expected \(2, 2\)'),
+    ('U', np.array([[0.0, 0.0], [math.nan, 0.0]]), r'U\[1, 0\] \(tau_left of robot 1\) = '
+                                                   r'nan: not a finite number'),
+    ('X', np.array([[0.0] * 7, [0.0] * 4 + [math.inf] + [0.0] * 2]),
+     r'X\[1, 4\] \(omega of robot 1\) = inf'),
+])
+def test_bad_states_and_inputs_are_refused_naming_the_field(field, values, message):
+    group = batch.Batch([models.create('diff_drive'), models.create('diff_drive', mass=5.0)])
+    arguments = {'X': group.default_states(), 'U': np.zeros((2, 2))}
+    arguments[field] = values
+    with pytest.raises(ValueError, match=message):
+        group.step(arguments['X'], arguments['U'], DT)
+
+
+def test_bad_batches_and_steps_are_refused():
+    diff = models.create('diff_drive')
+    with pytest.raises(ValueError, match='empty'):
+        batch.Batch([])
+    with pytest.raises(ValueError, match=r"models\[1\].kind = 'unicycle'"):
+        batch.Batch([diff, models.create('unicycle')])
+    with pytest.raises(ValueError, match=r'models\[1\]: states .* differ'):
+        batch.Batch([diff, models.create('diff_drive', actuator='dc_motor')])
+    with pytest.raises(ValueError, match='armature_inductance'):
+        batch.Batch([models.create('diff_drive', actuator='dc_motor',
+                                   motor={'armature_inductance': 1e-3})])
+    group = batch.Batch([diff])
+    with pytest.raises(ValueError, match='dt = 0.0'):
+        group.step(group.default_states(), np.zeros((1, 2)), 0.0)
+    with pytest.raises(ValueError, match='method'):
+        group.simulate(group.default_states(), np.zeros((1, 2)), DT, 1.0, method='rk45')
+    with pytest.raises(ValueError, match='t_end'):
+        group.simulate(group.default_states(), np.zeros((1, 2)), DT, -1.0)
