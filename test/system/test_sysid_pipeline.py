@@ -4,6 +4,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import glob
 import math
 import os
@@ -16,6 +17,11 @@ import pytest
 import rclpy
 
 ROBOT = os.path.join(ROBOTS, 'diff_drive.yaml')
+DC_ROBOT = os.path.join(ROBOTS, 'diff_drive_dc_motor.yaml')
+#: A DC-motor robot unlike the shipped one, gear efficiency 0.8 and β a twentieth of the
+#: motor's damping: ill-conditioned from voltages and speeds, not from the driver's readings.
+DC_TRUTH = {'mass': 6.1, 'inertia': 0.21, 'viscous_friction': 0.011, 'coulomb_friction': 0.03,
+            'motor.torque_constant': 0.026, 'motor.armature_resistance': 2.7}
 #: A robot unlike the shipped defaults, with realistic sensors.
 TRUTH = {'mass': 7.3, 'inertia': 0.21, 'viscous_friction': 0.011, 'coulomb_friction': 0.04}
 SENSORS = ['-p', 'encoder_resolution:=4096', '-p', 'joint_velocity_noise:=0.02',
@@ -45,9 +51,29 @@ def recorded(tmp_path_factory, ros_env):
                                  '/id/applied_commands', '/id/odom', '/id/ground_truth'])
         drive_figure_eight(recorder)
         assert recorder.interrupt() == 0
-        yield sorted(glob.glob(str(root / 'tests' / '*'))), held_out, run.output()
+    finally:
+        sim.stop()  # before the tests: the DC robot's simulator must be the only /clock
+    return sorted(glob.glob(str(root / 'tests' / '*'))), held_out, run.output()
+
+
+@pytest.fixture(scope='module')
+def dc_recorded(tmp_path_factory, ros_env):
+    """The SysId tests of a DC-motor robot (sysid_run records robot_state: the currents)."""
+    from harness import Process
+    root = tmp_path_factory.mktemp('sysid_dc')
+    values = {**DC_TRUTH, 'motor.back_emf_constant': DC_TRUTH['motor.torque_constant']}
+    overrides = [a for name, value in values.items() for a in ('-p', f'model.{name}:={value}')]
+    sim = Process('simulator', ['-r', '__ns:=/dc', '--params-file', DC_ROBOT, '-p', 'mode:=fast',
+                                '-p', 'command_timeout:=3.0', *overrides, *SENSORS], ros_env,
+                  str(root), 'simulator')
+    try:
+        run = Process('sysid_run', ['-r', '__ns:=/dc'], ros_env, str(root), 'sysid_run',
+                      args=['--robot', DC_ROBOT, '-o', str(root / 'tests'), '--use-sim-time',
+                            '--duration', '2', '--tests', TESTS])
+        assert run.proc.wait(180) == 0, run.output()
     finally:
         sim.stop()
+    return sorted(glob.glob(str(root / 'tests' / '*')))
 
 
 def drive_figure_eight(recorder, seconds=6.0):
@@ -112,3 +138,21 @@ def test_straight_line_data_leave_the_yaw_inertia_unidentified(recorded):
     assert 'inertia' in fit.not_identifiable
     assert fit.estimates['inertia'].value is None and fit.estimates['inertia'].reason
     assert fit.estimates['mass'].value == pytest.approx(TRUTH['mass'], rel=0.03)
+
+
+def test_dc_robot_is_identified_from_its_currents_and_efforts(dc_recorded):
+    """
+    Every parameter within 3 % from the currents; the same from the efforts alone.
+
+    (A 2 s quasistatic ramp barely moves the robot: its simulated-velocity r² is the noise's.)
+    """
+    base, joints = config.load_robot(DC_ROBOT)
+    records = [sysid.record_from_bag(bag, base, joints, '/dc') for bag in dc_recorded]
+    assert all(r.current is not None and r.effort is not None for r in records)
+    for route, used in (('current', records),
+                        ('effort', [dataclasses.replace(r, current=None) for r in records])):
+        fit = identification.fit(base, used, fit=tuple(DC_TRUTH))
+        assert fit.route == route
+        for name, truth in DC_TRUTH.items():
+            assert fit.estimates[name].value == pytest.approx(truth, rel=0.03), (route, name)
+        assert all(score.r_squared > 0.98 for score in fit.scores), (route, fit.scores)

@@ -7,7 +7,8 @@ Each robot is driven by :class:`Simulation` through SysId's tests (quasistatic r
 dynamic steps, forward and backward, straight and turning on the spot, each followed by a
 coast-down), commands held for 10 ms; the wheel angles are quantised to 4096 ticks per
 revolution and the speeds at the 100 Hz samples are their central differences over 10 ms,
-plus seeded Gaussian noise. The true parameters are unlike every default.
+plus seeded Gaussian noise; a DC robot's records carry its driver's wheel efforts and motor
+currents at the samples, with noise. The true parameters are unlike every default.
 """
 
 from __future__ import annotations
@@ -28,6 +29,8 @@ PHYSICS_DT = 0.0025   # [s]
 STEPS_PER_SAMPLE = 4  # samples (and command updates) at 100 Hz
 TICKS = 4096          # encoder ticks per revolution
 SPEED_NOISE = 0.02    # [rad/s], Gaussian, on top of the quantisation
+EFFORT_NOISE = 0.005  # [N·m], Gaussian, on a DC robot's measured wheel efforts
+CURRENT_NOISE = 0.01  # [A], Gaussian, on its measured motor currents
 TRUE_TORQUE = {'mass': 7.3, 'inertia': 0.21, 'viscous_friction': 0.011,
                'coulomb_friction': 0.04}
 TRUE_MOTOR = {'motor.torque_constant': 0.026, 'motor.armature_resistance': 3.5,
@@ -65,22 +68,31 @@ def run(model: models.Model, command: Command, duration: float, name: str,
     sim = Simulation(model, model.wheel_joint_names, PHYSICS_DT, command_timeout=1.0,
                      odometry_every=10 ** 6)
     steps = int(round(duration / PHYSICS_DT))
-    angles, speeds, inputs = [], [], []
+    angles, speeds, inputs, efforts, currents = [], [], [], [], []
     for k in range(steps + 1):
         if k % STEPS_PER_SAMPLE == 0:
             sim.hold(command(k * PHYSICS_DT, model.wheel_speeds(sim.x)))
         angles.append(model.wheel_positions(sim.x))
         speeds.append(model.wheel_speeds(sim.x))
         inputs.append(sim.command.copy())
+        efforts.append(model.wheel_torques(sim.x, sim.applied_input()))
+        currents.append(model.motor_currents(sim.x, sim.applied_input()))
         sim.step()
     angles, speeds, inputs = np.array(angles), np.array(speeds), np.array(inputs)
     half = STEPS_PER_SAMPLE // 2
     index = np.arange(STEPS_PER_SAMPLE, steps - half, STEPS_PER_SAMPLE)
     ticks = np.round(angles * TICKS / (2 * math.pi)) * 2 * math.pi / TICKS
     measured = (ticks[index + half] - ticks[index - half]) / (2 * half * PHYSICS_DT)
-    measured += np.random.default_rng(seed).normal(0.0, SPEED_NOISE, measured.shape)
+    noise = np.random.default_rng(seed)
+    measured += noise.normal(0.0, SPEED_NOISE, measured.shape)
     t = index * PHYSICS_DT
-    return (Record(t, inputs[index], measured, name=name),
+    drive = {}
+    if model.actuator_kind == 'dc_motor':
+        drive = {'effort': np.array(efforts)[index]
+                 + noise.normal(0.0, EFFORT_NOISE, measured.shape),
+                 'current': np.array(currents)[index]
+                 + noise.normal(0.0, CURRENT_NOISE, measured.shape)}
+    return (Record(t, inputs[index], measured, name=name, **drive),
             Record(t, inputs[index], speeds[index], name=name))
 
 
@@ -146,7 +158,8 @@ def motor_fit() -> identification.Fit:
     tests = sysid_records(motor_robot(), ramp_rate=2.0, step=7.0, ramp_time=4.0, seed=11)
     base = motor_robot(**{'motor.torque_constant': 0.02, 'motor.armature_resistance': 2.0,
                           'viscous_friction': 0.005, 'coulomb_friction': 0.01})
-    return identification.fit(base, [noisy for noisy, _ in tests], fit=MOTOR_NAMES)
+    return identification.fit(base, [noisy for noisy, _ in tests], fit=MOTOR_NAMES,
+                              use_drive=False)
 
 
 def test_torque_robot_recovers_mass_inertia_and_friction(torque_fit):
@@ -301,3 +314,108 @@ def test_bad_input_is_named():
         identification.fit(motor_robot(), [record], fit=('motor.torque_constant',))
     with pytest.raises(ValueError, match='window = -1'):
         identification.fit(torque_robot(), [record], window=-1)
+
+
+# --- a DC robot with its driver's readings ---------------------------------------------------
+TRUE_DC = {'mass': 6.1, 'inertia': 0.21, 'viscous_friction': 0.011, 'coulomb_friction': 0.03,
+           'motor.torque_constant': 0.026, 'motor.armature_resistance': 2.7}
+#: The fit's starting point: the shipped defaults' kind of values, far from the truth.
+DC_START = {'mass': 4.0, 'inertia': 0.06, 'viscous_friction': 0.005, 'coulomb_friction': 0.0,
+            'motor.torque_constant': 0.02, 'motor.armature_resistance': 2.0}
+
+
+def dc_robot(**values: float) -> models.Model:
+    """
+    Build the DC-motor diff_drive with the default gear efficiency 0.8.
+
+    β is a twentieth of the motor's damping N² K²/R: from voltages and speeds alone, β and
+    K, R are ill-conditioned.
+    """
+    params = {**TRUE_DC, **values}
+    motor = {**MOTOR, 'gear_efficiency': 0.8,
+             'torque_constant': params.pop('motor.torque_constant'),
+             'armature_resistance': params.pop('motor.armature_resistance')}
+    motor['back_emf_constant'] = motor['torque_constant']
+    return models.create('diff_drive', actuator='dc_motor', motor=motor, **{**GEOMETRY, **params})
+
+
+@pytest.fixture(scope='module')
+def dc_tests() -> list[Record]:
+    return [noisy for noisy, _ in sysid_records(dc_robot(), ramp_rate=2.0, step=7.0,
+                                                ramp_time=4.0, seed=21)]
+
+
+@pytest.mark.parametrize('reading', ['effort', 'current'])
+def test_dc_robot_from_its_driver_readings_recovers_every_parameter(dc_tests, reading):
+    """Motor from the readings (linear, well conditioned), mechanics driven by them."""
+    other = 'current' if reading == 'effort' else 'effort'
+    records = [dataclasses.replace(r, **{other: None}) for r in dc_tests]
+    result = identification.fit(dc_robot(**DC_START), records, fit=tuple(TRUE_DC))
+    assert result.route == reading and reading in result.route_summary
+    errors = relative_errors(result, TRUE_DC)
+    assert max(abs(e) for e in errors.values()) < 0.03, errors
+    assert not result.not_identifiable and result.refined
+    assert all(s.r_squared > 0.99 for s in result.scores), result.scores
+    for name, estimate in result.estimates.items():
+        low, high = estimate.interval
+        assert low < estimate.value < high and estimate.standard_error > 0.0, name
+    params = result.params()
+    assert params.motor.back_emf_constant == params.motor.torque_constant
+    assert params.motor.gear_efficiency == 0.8 and params.actuator == 'dc_motor'
+
+
+def test_the_same_dc_data_without_readings_shows_the_ill_conditioning(dc_tests):
+    """From voltages and speeds alone, even with the mass and inertia given, β is weak."""
+    names = ('viscous_friction', 'coulomb_friction', 'motor.torque_constant',
+             'motor.armature_resistance')
+    start = {n: v for n, v in DC_START.items() if n in names}
+    without = identification.fit(dc_robot(**start), dc_tests, fit=names, use_drive=False)
+    assert without.route == 'inputs'
+    assert any(w.startswith('viscous_friction: weakly excited') for w in without.warnings)
+    stripped = [dataclasses.replace(r, effort=None, current=None) for r in dc_tests[:2]]
+    assert identification.fit(dc_robot(**start), stripped, fit=names,
+                              refine=False).route == 'inputs'
+    with_readings = identification.fit(dc_robot(**start), dc_tests, fit=names)
+    assert with_readings.route == 'current'
+    assert not any(w.startswith('viscous_friction') for w in with_readings.warnings)
+    errors = relative_errors(with_readings, TRUE_DC)
+    assert max(abs(e) for e in errors.values()) < 0.03, errors
+    assert abs(relative_errors(without, TRUE_DC)['viscous_friction']) > 0.1
+
+
+def test_readings_on_some_records_only_are_not_used_and_say_so(dc_tests):
+    mixed = [dc_tests[0], dataclasses.replace(dc_tests[1], effort=None, current=None)]
+    result = identification.fit(dc_robot(), mixed, fit=('coulomb_friction',), refine=False)
+    assert result.route == 'inputs'
+    assert any('carry efforts or currents but the others do not' in w
+               for w in result.warnings)
+
+
+def test_an_estimate_out_of_its_range_is_reported_not_raised(torque_tests):
+    """Recorded torques that overstate the friction: the linear Coulomb estimate is < 0."""
+    eps = GEOMETRY['friction_smoothing']
+    biased = [dataclasses.replace(clean, u=clean.u - 0.06 * np.tanh(clean.wheel_speeds / eps))
+              for _, clean in torque_tests]
+    result = identification.fit(torque_robot(), biased, refine=False)
+    coulomb = result.estimates['coulomb_friction']
+    assert coulomb.value is None and coulomb.interval is None
+    assert 'coulomb_friction = -' in coulomb.reason and 'must be >= 0' in coulomb.reason
+    assert any(w.startswith('coulomb_friction: not identifiable') for w in result.warnings)
+    assert result.params().coulomb_friction == TRUE_TORQUE['coulomb_friction']  # the base's
+
+
+def test_bad_driver_readings_are_named():
+    t = np.arange(5) * 0.01
+    zeros = np.zeros((5, 2))
+    with pytest.raises(ValueError, match=r"record 'r'.effort: shape \(4, 2\), need \(5, 2\)"):
+        Record(t, zeros, zeros, name='r', effort=np.zeros((4, 2)))
+    with pytest.raises(ValueError, match=r'record.current\[1\]'):
+        Record(t, zeros, zeros, current=[[0, 0], [math.inf, 0], [0, 0], [0, 0], [0, 0]])
+    with pytest.raises(ValueError, match='drive_t and drive_u: give both'):
+        Record(t, zeros, zeros, effort=zeros, drive_t=t)
+    with pytest.raises(ValueError, match='drive_u: given without effort or current'):
+        Record(t, zeros, zeros, drive_u=zeros)
+    with pytest.raises(ValueError, match=r'drive_u: shape \(5, 3\), need \(5, 2\)'):
+        Record(t, zeros, zeros, effort=zeros, drive_t=t, drive_u=np.zeros((5, 3)))
+    with pytest.raises(ValueError, match='drive_t: need at least 2 strictly increasing'):
+        Record(t, zeros, zeros, effort=zeros, drive_t=t[::-1], drive_u=zeros)

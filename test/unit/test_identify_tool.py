@@ -5,8 +5,8 @@ The ``identify`` command on bags it did not make: real rosbag2 bags of pure Simu
 
 A ``diff_drive`` with parameters unlike the defaults runs SysId's standard tests (each followed
 by a second at zero input, as ``sysid_run`` settles) and a held-out figure-eight; each run is
-written as ``sysid_run`` records it: joint_states, applied_commands, odom and ground_truth at
-100 Hz, one bag per test in one directory.
+written as ``sysid_run`` records it: joint_states (with the wheel efforts), applied_commands,
+odom and ground_truth at 100 Hz, one bag per test in one directory.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Callable
 
 import matplotlib.image
-from mr_dynamics import bags, config, models, sysid
+from mr_dynamics import bags, config, identification, models, sysid
 from mr_dynamics.models import first_order
 from mr_dynamics.models.base import yaw_quaternion
 from mr_dynamics.sensors import SensorSpec
@@ -75,6 +75,8 @@ def write_bag(path: Path, model: models.Model, command: Callable[[float], np.nda
         writer.write(topic, sim.time_ns, bytes(store.serialize_cdr(msg, TOPICS[topic])))
     for k in range(int(round(seconds / PHYSICS_DT)) + 1):
         if k % STEPS_PER_SAMPLE == 0:
+            # As the simulator publishes: the readings before the command it then receives.
+            efforts = model.wheel_torques(sim.x, sim.applied_input())
             sim.hold(command(k * PHYSICS_DT))
             stamp = divmod(sim.time_ns, 10**9)
             header = store.types['std_msgs/msg/Header'](
@@ -83,7 +85,7 @@ def write_bag(path: Path, model: models.Model, command: Callable[[float], np.nda
                                                             sim.command.copy()))
             write('/joint_states', store.types[JOINT_STATE](
                 header, list(sim.joint_names), sim.joint_positions, sim.joint_velocities,
-                np.zeros(2)))
+                efforts))
             write('/odom', odometry(store, sim.time_ns, sim.odometry.pose(),
                                     sim.odometry_twist))
             write('/ground_truth', odometry(store, sim.time_ns, model.pose(sim.x),
@@ -210,7 +212,7 @@ def test_only_the_named_parameters_are_fitted(recorded, tmp_path, capsys):
     out = tmp_path / 'mass.yaml'
     assert identify.main([str(recorded / 'tests'), '--robot', str(base), '-o', str(out),
                           '--fit', 'mass', '--no-refine']) == 0
-    rows = capsys.readouterr().out.splitlines()[2:4]
+    rows = capsys.readouterr().out.splitlines()[3:5]
     assert rows[0].startswith('mass ') and rows[1].startswith('condition number')
     model, _ = config.load_robot(out)
     assert model.params.mass == pytest.approx(TRUTH['mass'], rel=0.03)
@@ -264,6 +266,39 @@ def test_first_order_fit_of_a_dc_motor_robot_matches_from_dc_drive(tmp_path, cap
         assert getattr(model.params, name) == pytest.approx(getattr(expected, name),
                                                             rel=0.01), name
     assert 'Commands are the wheel inputs' in out.read_text()
+
+
+def test_dc_motor_robot_is_fitted_from_its_wheel_efforts_unless_told(tmp_path, capsys):
+    """η 0.8, β small: the efforts identify K, R and β; --no-effort falls back to the volts."""
+    motor = {'torque_constant': 0.026, 'back_emf_constant': 0.026, 'armature_resistance': 2.7}
+    truth = {'viscous_friction': 0.011, 'coulomb_friction': 0.03}
+    dc = models.create('diff_drive', actuator='dc_motor', motor=motor, **GEOMETRY,
+                       **{**TRUTH, **truth})
+    for seed, test in enumerate(sysid.standard_tests(dc, ramp=2.0, duration=1.5)):
+        write_bag(tmp_path / 'tests' / test.name, dc,
+                  lambda t, test=test: test.command(t) if t < test.duration else np.zeros(2),
+                  test.duration + SETTLE, seed)
+    base = write_robot_file(tmp_path / 'base.yaml', models.create(
+        'diff_drive', actuator='dc_motor', **GEOMETRY, **{**TRUTH, **truth},
+        motor={'torque_constant': 0.02, 'back_emf_constant': 0.02}))
+    names = 'viscous_friction,coulomb_friction,motor.torque_constant,motor.armature_resistance'
+    common = [str(tmp_path / 'tests'), '--robot', str(base), '--fit', names]
+    assert identify.main([*common, '-o', str(tmp_path / 'robot.yaml')]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert any(line.startswith('route: motor from') and 'effort readings' in line
+               for line in lines)
+    model, _ = config.load_robot(tmp_path / 'robot.yaml')
+    fitted = {'viscous_friction': model.params.viscous_friction,
+              'coulomb_friction': model.params.coulomb_friction,
+              'torque_constant': model.params.motor.torque_constant,
+              'armature_resistance': model.params.motor.armature_resistance}
+    for name, value in {**truth, **motor}.items():
+        if name in fitted:
+            assert fitted[name] == pytest.approx(value, rel=0.03), name
+    assert 'Route: motor from' in (tmp_path / 'robot.yaml').read_text()
+    assert identify.main([*common, '-o', str(tmp_path / 'voltages.yaml'), '--no-effort',
+                          '--no-refine']) == 0
+    assert f'route: {identification.ROUTES["inputs"]}' in capsys.readouterr().out
 
 
 @pytest.mark.parametrize('case, expected', [

@@ -108,11 +108,13 @@ def test_record_from_a_bag_maps_joints_by_name_and_holds_commands(tmp_path):
         if sim.step_count % 10 == 0:
             speeds = sim.model.wheel_speeds(sim.x)
             angles = sim.model.wheel_positions(sim.x)
+            torques = model.wheel_torques(sim.x, sim.applied_input())
             msg = store.types[joint_type](header(sim.time_ns), list(reversed(sim.joint_names)),
-                                          angles[::-1].copy(), speeds[::-1].copy(), np.zeros(2))
+                                          angles[::-1].copy(), speeds[::-1].copy(),
+                                          torques[::-1].copy())
             writer.write('/joint_states', sim.time_ns, bytes(store.serialize_cdr(
                 msg, joint_type)))
-            expected.append((sim.time_ns * 1e-9, speeds))
+            expected.append((sim.time_ns * 1e-9, speeds, torques, sim.applied_input()))
     writer.close()
     record = sysid.record_from_bag(tmp_path / 'run', model, model.wheel_joint_names,
                                    speeds_from='velocities')
@@ -130,6 +132,12 @@ def test_record_from_a_bag_maps_joints_by_name_and_holds_commands(tmp_path):
                      (min(int(round(e[0] * 1000)) // 50, 19) for e in expected)])
     assert np.allclose(record.u, held, atol=1e-12)
     assert record.twist is None and record.name == 'run'
+    # The efforts, by joint name, at the stamps, under the command held at each.
+    for read in (record, counted):
+        assert np.array_equal(read.effort, np.array([e[2] for e in expected]))
+        assert read.drive_t.tolist() == pytest.approx([e[0] for e in expected])
+        assert np.array_equal(read.drive_u, np.array([e[3] for e in expected]))
+        assert read.current is None  # no robot_state in the bag
     with pytest.raises(ValueError, match='needs /robot1/joint_states'):
         sysid.record_from_bag(tmp_path / 'run', model, model.wheel_joint_names, '/robot1')
 

@@ -25,7 +25,10 @@ K. Every fit is then refined by ``scipy.optimize.least_squares`` on the simulate
 error (output error, unbiased by measurement noise); its standard errors are inflated for the
 residuals' serial correlation. With η = 1, or without back-driven samples (braking), K²/R
 cannot be told from β; even with them β is weakly determined when it is small against the
-motor's N² K²/R.
+motor's N² K²/R. A DC robot whose records carry its driver's readings (wheel efforts, motor
+currents) is identified without that ill-conditioning (``Fit.route``): K and R first, from one
+linear equation per reading, then the mechanical parameters as for a torque-driven robot,
+driven by the measured torques.
 
 :func:`fit_first_order` fits the ``first_order`` model per axis from step responses (§8.6):
 τ Δy + ∫y = K ∫u, refined on the simulated wheel speeds.
@@ -86,6 +89,17 @@ POOR_FIT_R_SQUARED = 0.9
 CONFIDENCE = 0.95
 #: Length of the record pieces the refinement simulates [s].
 REFINE_PIECE = 5.0
+#: How :func:`fit` identifies a robot (``Fit.route``).
+ROUTES = {
+    'inputs': 'the inputs and the measured wheel speeds',
+    'effort': 'motor from the measured wheel efforts (gear efficiency given), mechanics '
+              'driven by the measured efforts',
+    'current': 'motor from V = R i + K N ω (no gear efficiency), mechanics driven by the '
+               'measured torques',
+}
+#: Below this fraction of a record's peak wheel speed the sign of a measured wheel speed is
+#: not trusted: such a wheel counts as driven by its motor (as from standstill), not back-driven.
+SPEED_SIGN_FLOOR = 0.01
 
 
 @dataclasses.dataclass(frozen=True)
@@ -96,6 +110,11 @@ class Record:
     ``u`` (N × inputs) holds the wheel inputs [N·m or V] as applied from each sample time to
     the next (zero-order hold); ``wheel_speeds`` (N × wheels) [rad/s] in the model's wheel
     order; ``twist`` (N × 2), optional: body (v [m/s], ω [rad/s]) from odometry or ground truth.
+
+    A motor driver's readings, optional (M × wheels): ``effort``, the torque at each wheel joint
+    [N·m] (after the gear), and ``current``, each motor's armature current [A], read at the
+    times ``drive_t`` [s] (default: ``t``) under the inputs ``drive_u`` (M × inputs) applied at
+    those instants (default: ``u``, for inputs that change only at the sample times).
     """
 
     t: FloatArray
@@ -103,6 +122,10 @@ class Record:
     wheel_speeds: FloatArray
     twist: FloatArray | None = None
     name: str = ''
+    effort: FloatArray | None = None
+    current: FloatArray | None = None
+    drive_t: FloatArray | None = None
+    drive_u: FloatArray | None = None
 
     def __post_init__(self) -> None:
         label = f'record {self.name!r}' if self.name else 'record'
@@ -122,6 +145,47 @@ class Record:
             object.__setattr__(self, name, array)
         if self.twist is not None and self.twist.shape[1] != 2:
             raise ValueError(f'{label}.twist: {self.twist.shape[1]} columns, need 2 (v, ω)')
+        self._check_drive(label)
+
+    def _check_drive(self, label: str) -> None:
+        """Validate the driver's readings against their times and inputs."""
+        given = [n for n in ('effort', 'current', 'drive_t', 'drive_u')
+                 if getattr(self, n) is not None]
+        if given and not {'effort', 'current'} & set(given):
+            raise ValueError(f'{label}.{given[0]}: given without effort or current')
+        if not given:
+            return
+        if (self.drive_t is None) != (self.drive_u is None):
+            raise ValueError(f'{label}.drive_t and drive_u: give both (the times of the '
+                             'readings and the inputs at them) or neither')
+        times = self.t if self.drive_t is None else \
+            _finite_array(label, 'drive_t', self.drive_t, 1)
+        if self.drive_t is not None:
+            if times.size < 2 or not np.all(np.diff(times) > 0.0):
+                raise ValueError(f'{label}.drive_t: need at least 2 strictly increasing '
+                                 f'times [s], got {times.size}')
+            object.__setattr__(self, 'drive_t', times)
+        for name in ('effort', 'current', 'drive_u'):
+            value = getattr(self, name)
+            if value is None:
+                continue
+            array = _finite_array(label, name, value, 2)
+            columns = self.u.shape[1] if name == 'drive_u' else self.wheel_speeds.shape[1]
+            if array.shape != (times.size, columns):
+                raise ValueError(f'{label}.{name}: shape {array.shape}, need '
+                                 f'({times.size}, {columns}) (one row per drive sample)')
+            object.__setattr__(self, name, array)
+
+    @property
+    def has_drive(self) -> bool:
+        """Whether the record carries measured wheel efforts or motor currents."""
+        return self.effort is not None or self.current is not None
+
+    def drive_samples(self) -> tuple[FloatArray, FloatArray]:
+        """Return the times [s] of the driver's readings and the inputs applied at them."""
+        if self.drive_t is not None and self.drive_u is not None:
+            return self.drive_t, self.drive_u
+        return self.t, self.u
 
 
 def _finite_array(label: str, name: str, value: Any, ndim: int) -> FloatArray:
@@ -175,7 +239,9 @@ class Fit:
     ``estimates`` by parameter name; ``fixed``: the base model's other numeric parameters,
     taken as given; ``condition_number`` of the column-normalised, weighted regressor;
     ``integral_r_squared`` of the window equations; ``scores``: simulated wheel-speed r² and
-    RMSE per record; ``refined``: the estimates come from the simulated-velocity refinement.
+    RMSE per record; ``refined``: the estimates come from the simulated-velocity refinement;
+    ``route``: which measurements identified the robot (a key of :data:`ROUTES`), and
+    ``route_summary`` in words with its statistics.
     """
 
     base: Model[Any]
@@ -187,6 +253,8 @@ class Fit:
     warnings: tuple[str, ...]
     refined: bool
     inputs: str = 'wheels'
+    route: str = 'inputs'
+    route_summary: str = ''
 
     @property
     def not_identifiable(self) -> tuple[str, ...]:
@@ -727,6 +795,17 @@ def _undetermined(base: Model[Any], stage: _Stage) -> dict[str, str]:
     return reasons
 
 
+def _out_of_range(base: Model[Any], stage: _Stage) -> dict[str, str]:
+    """Free parameters whose estimate the parameter's own range refuses (a linear solution)."""
+    reasons = {}
+    for n in stage.free:
+        try:
+            _replaced(base.params, {n: stage.values[n]})
+        except ValueError as err:
+            reasons[n] = f'the estimate {err}'
+    return reasons
+
+
 def _collinear(names: Sequence[str], columns: Sequence[FloatArray],
                excluded: Mapping[str, str]) -> dict[str, str]:
     """Coefficients in a near-null direction of the column-normalised regressor."""
@@ -839,11 +918,227 @@ def _refine(problem: _Problem, records: Sequence[Record], inputs: Sequence[Float
         stage.warnings.append(f'refinement stopped: {result.message}')
 
 
+# --- DC motors from the driver's readings ----------------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class _Drive:
+    """One record's driver readings, at their own times, with what the regressions need."""
+
+    t: FloatArray             # (M,) [s]
+    volts: FloatArray         # (M, 2) applied at t, clipped at the supply [V]
+    wheels: FloatArray        # (M, 2) measured wheel speeds interpolated to t [rad/s]
+    inside: npt.NDArray[np.bool_]   # (M,) within the record's sample times
+    trusted: npt.NDArray[np.bool_]  # (M, 2) the speed's sign is trusted (SPEED_SIGN_FLOOR)
+    effort: FloatArray | None
+    current: FloatArray | None
+
+
+def _drive(base: Model[Any], record: Record, wheels: FloatArray) -> _Drive:
+    t, u = record.drive_samples()
+    low, high = base.input_limits()
+    speeds = np.column_stack([np.interp(t, record.t, wheels[:, i]) for i in range(2)])
+    floor = SPEED_SIGN_FLOOR * float(np.max(np.abs(wheels)))
+    return _Drive(t, np.asarray(np.clip(u, low, high)), speeds,
+                  (t >= record.t[0]) & (t <= record.t[-1]), np.abs(speeds) > floor,
+                  record.effort, record.current)
+
+
+def _gear_factors(base: Model[Any], force: FloatArray, wheels: FloatArray,
+                  trusted: npt.NDArray[np.bool_]) -> FloatArray:
+    """η where the motor drives the wheel (N K i ω >= 0, or ω untrusted), 1/η back-driven."""
+    eta = base.params.motor.gear_efficiency
+    return np.asarray(np.where((force * wheels >= 0.0) | ~trusted, eta, 1.0 / eta))
+
+
+def _motor_forces(base: Model[Any], drive: _Drive, torque_constant: float) -> FloatArray:
+    """N K_t i per sample [N·m], before the gear: from the efforts, else from the currents."""
+    motor = base.params.motor
+    n = motor.gear_ratio
+    if drive.effort is None:
+        assert drive.current is not None
+        return np.asarray(n * torque_constant * drive.current)
+    geared = drive.effort + n * n * motor.viscous_damping * drive.wheels
+    return np.asarray(geared / _gear_factors(base, geared, drive.wheels, drive.trusted))
+
+
+def _motor_stage(base: Model[Any], drives: Sequence[_Drive], route: str
+                 ) -> tuple[dict[str, float], FloatArray, _Solution, int]:
+    """
+    K (= K_t = K_e) and R from the driver's samples, each one equation (quasi-static current).
+
+    ``'current'``: V = R i + K N ω. ``'effort'``: N K i = (τ + N² b_m ω)/k = (N K/R) V -
+    (N² K²/R) ω, k the gear factor. Returns the values, their covariance (inflated for the
+    residuals' serial correlation), the solution and the number of equations.
+    """
+    n = base.params.motor.gear_ratio
+    blocks = []
+    for d in drives:
+        force = None if route == 'current' else _motor_forces(base, d, 1.0)
+        for i in range(2):
+            if route == 'current':
+                assert d.current is not None
+                use = d.inside
+                blocks.append((np.column_stack([d.current[:, i], n * d.wheels[:, i]])[use],
+                               d.volts[use, i]))
+            else:
+                assert force is not None
+                use = d.inside & d.trusted[:, i]
+                blocks.append((np.column_stack([d.volts[:, i], -d.wheels[:, i]])[use],
+                               force[use, i]))
+    a = np.vstack([b[0] for b in blocks])
+    y = np.concatenate([b[1] for b in blocks])
+    solution = _solve(a, y, np.zeros(y.size, dtype=np.int64), np.ones(1))
+    first, second = solution.coefficients.tolist()
+    if route == 'current':
+        values = {MOTOR_PAIR[0]: second, MOTOR_PAIR[1]: first}
+        jacobian = np.array([[0.0, 1.0], [1.0, 0.0]])
+    else:  # first = N K / R, second = N² K² / R
+        values = {MOTOR_PAIR[0]: second / (n * first), MOTOR_PAIR[1]: second / first ** 2}
+        jacobian = np.array([[-second / (n * first ** 2), 1.0 / (n * first)],
+                             [-2.0 * second / first ** 3, 1.0 / first ** 2]])
+    inflation = _inflation([yb - ab @ solution.coefficients for ab, yb in blocks])
+    covariance = jacobian @ solution.covariance @ jacobian.T * inflation
+    return values, covariance, solution, int(y.size)
+
+
+def _interval_means(times: FloatArray, values: FloatArray, t: FloatArray) -> FloatArray:
+    """
+    Mean of the piecewise-linear interpolant of ``values`` (at ``times``) over each [t_k, t_k+1].
+
+    Constant beyond the first and last time; the last row is the value at t[-1].
+    """
+    cumulative = np.concatenate(([0.0], np.cumsum(0.5 * np.diff(times) * (values[1:]
+                                                                          + values[:-1]))))
+    at_t = np.interp(t, times, values)
+    j = np.clip(np.searchsorted(times, t, side='right') - 1, 0, times.size - 1)
+    integral = cumulative[j] + (t - times[j]) * 0.5 * (values[j] + at_t)
+    means = np.empty(t.size)
+    means[:-1] = np.diff(integral) / np.diff(t)
+    means[-1] = at_t[-1]
+    return means
+
+
+def _measured_torques(base: Model[Any], record: Record, drive: _Drive, wheels: FloatArray,
+                      motor: Mapping[str, float]) -> FloatArray:
+    """
+    Mean wheel torque over each sample interval [N·m], from the driver's readings.
+
+    N K i = (N K/R) V + s with s = -(N² K²/R) ω smooth: s is interpolated between the
+    readings and the held voltage's mean added, so that an input changing between readings
+    (the current and torque jump with it) is counted from when it acts.
+    """
+    params = base.params.motor
+    n, damping = params.gear_ratio, params.gear_ratio ** 2 * params.viscous_damping
+    torque_constant = motor[MOTOR_PAIR[0]]
+    drive_gain = n * torque_constant / motor[MOTOR_PAIR[1]]
+    smooth = _motor_forces(base, drive, torque_constant) - drive_gain * drive.volts
+    volts = _model_inputs(base, record, 'wheels')
+    mean_wheels = np.vstack([0.5 * (wheels[1:] + wheels[:-1]), wheels[-1:]])
+    force = drive_gain * volts + np.column_stack(
+        [_interval_means(drive.t, smooth[:, i], record.t) for i in range(2)])
+    trusted = np.abs(mean_wheels) > SPEED_SIGN_FLOOR * float(np.max(np.abs(wheels)))
+    return np.asarray(_gear_factors(base, force, mean_wheels, trusted) * force
+                      - damping * mean_wheels)
+
+
+def _torque_record(record: Record, drive: _Drive, torques: FloatArray, wheels: FloatArray
+                   ) -> Record:
+    """Return the record driven by the measured ``torques``, where the readings cover it."""
+    first = int(np.searchsorted(record.t, drive.t[0]))
+    last = int(np.searchsorted(record.t, drive.t[-1], side='right'))
+    if last - first < 3:
+        raise ValueError(f'record {record.name!r}: its driver readings ({drive.t[0]:.3f} to '
+                         f'{drive.t[-1]:.3f} s) cover fewer than 3 samples')
+    cut = slice(first, last)
+    return Record(record.t[cut], torques[cut], wheels[cut], name=record.name)
+
+
+def _torque_twin(base: DiffDrive) -> DiffDrive:
+    """Return the robot driven by ideal torques at the wheels (same wheel inertia, no limit)."""
+    p = base.params
+    torque = dataclasses.replace(p.torque, reflected_inertia=base.actuator.reflected_inertia,
+                                 effort_limit=math.inf)
+    return DiffDrive(dataclasses.replace(p, actuator='torque', torque=torque))
+
+
+def _drive_route(records: Sequence[Record]) -> str:
+    """Return 'current' when every record has currents, 'effort' when every one has efforts."""
+    if all(r.current is not None for r in records):
+        return 'current'
+    return 'effort' if all(r.effort is not None for r in records) else 'inputs'
+
+
+def _fit_from_drive(base: DiffDrive, records: Sequence[Record], free: list[str], route: str,
+                    refine: bool, window: float, measurement: str, max_step: float,
+                    refine_duration: float) -> Fit:
+    """DC robot: the motor from the driver's readings, then the mechanics driven by them."""
+    wheels = [_measured_wheels(base, r, measurement) for r in records]
+    drives = [_drive(base, r, w) for r, w in zip(records, wheels)]
+    values, covariance, solution, count = _motor_stage(base, drives, route)
+    mechanical = [n for n in free if n not in MOTOR_PAIR]
+    estimates: dict[str, Estimate] = {}
+    warnings: list[str] = []
+    quantile = float(stats.t.ppf(0.5 + CONFIDENCE / 2.0, solution.dof))
+    for i, name in enumerate(MOTOR_PAIR):
+        if name in free:
+            estimates[name], warning = _motor_estimate(base, name, values[name],
+                                                       float(covariance[i, i]), quantile)
+            warnings += [warning] if warning else []
+    motor = {n: _value(base.params, n) for n in MOTOR_PAIR}
+    motor.update({n: e.value for n, e in estimates.items() if e.value is not None})
+    torques = [_torque_record(r, d, _measured_torques(base, r, d, w, motor), w)
+               for r, d, w in zip(records, drives, wheels)]
+    mechanics = _identify(_DiffDriveProblem(_torque_twin(base)), torques, mechanical, refine,
+                          window, 'wheel_speeds', max_step, refine_duration) \
+        if mechanical else None
+    if mechanics is not None:
+        estimates.update(mechanics.estimates)
+        warnings += mechanics.warnings
+    fitted = [n for n in free if estimates[n].identified]
+    source = 'current' if route == 'current' else 'effort'
+    equation = 'V = R i + K N ω' if route == 'current' else 'N K i = (N K/R) V - (N² K²/R) ω'
+    driving = 'efforts' if all(r.effort is not None for r in records) else 'currents'
+    summary = (f'motor from {count} {source} readings ({equation}, r² '
+               f'{solution.r_squared:.6f}, condition number {solution.condition_number:.3g}); '
+               f'mechanics driven by the measured {driving}')
+    result = Fit(base, {n: estimates[n] for n in free},
+                 tuple(n for n in _numeric_names(base.params) if n not in fitted),
+                 mechanics.condition_number if mechanics else solution.condition_number,
+                 mechanics.integral_r_squared if mechanics else solution.r_squared,
+                 (), (), mechanics.refined if mechanics else False, 'wheels', route, summary)
+    model = result.model()
+    scores = tuple(_score(model, r, _model_inputs(base, r, 'wheels'), w)
+                   for r, w in zip(records, wheels))
+    warnings += [f'record {s.name!r}: simulated-velocity r² = {s.r_squared:.3f} on its '
+                 'inputs: the identified robot does not reproduce it' for s in scores
+                 if s.r_squared < POOR_FIT_R_SQUARED]
+    return dataclasses.replace(result, scores=scores, warnings=tuple(warnings))
+
+
+def _motor_estimate(base: Model[Any], name: str, value: float, variance: float,
+                    quantile: float) -> tuple[Estimate, str]:
+    """Return the estimate of a motor constant (or why there is none) and a warning, or ''."""
+    unit = _unit(base.params, name)
+    error = math.sqrt(max(variance, 0.0))
+    reason = ''
+    if not (math.isfinite(value) and value > 0.0):
+        reason = f'out of range: the readings give {value:.3g} {unit}, must be > 0'
+    elif error > UNDETERMINED_RELATIVE_ERROR * value:
+        reason = (f'undetermined by the data: standard error {error:.3g} against a value of '
+                  f'{value:.3g}')
+    if reason:
+        return Estimate(name, None, None, None, unit, reason), \
+            f'{name}: not identifiable, {reason}'
+    warning = (f'{name}: weakly excited, standard error {error:.3g} {unit} is '
+               f'{error / value:.0%} of the value' if error > WEAK_RELATIVE_ERROR * value else '')
+    return Estimate(name, value, error, (value - quantile * error, value + quantile * error),
+                    unit), warning
+
+
 # --- the public fits ------------------------------------------------------------------------
 def fit(base_model: Model[Any], records: Sequence[Record],
         fit: Sequence[str] = ('mass', 'inertia', 'viscous_friction', 'coulomb_friction'),
         window: float = 0.25, refine: bool = True, measurement: str = 'wheel_speeds',
-        max_step: float = 0.01, refine_duration: float = 60.0) -> Fit:
+        max_step: float = 0.01, refine_duration: float = 60.0, use_drive: bool = True) -> Fit:
     """
     Identify the ``fit`` parameters of a ``diff_drive`` from ``records``.
 
@@ -857,6 +1152,15 @@ def fit(base_model: Model[Any], records: Sequence[Record],
     most ``refine_duration`` [s] of the records, cut into 5 s pieces. ``measurement``: the
     records' ``wheel_speeds`` or their ``twist``. ``max_step`` [s]: the longest RK4 step of
     the simulations.
+
+    DC motors whose records all carry the driver's readings (``use_drive``; ``Fit.route``):
+    with currents, K (= K_e = K_t) and R from V = R i + K N ω per reading, which needs no gear
+    efficiency; with efforts only, from (τ + N² b_m ω)/k = (N K/R) V - (N² K²/R) ω, k = η
+    driving, 1/η back-driven (given). Both are linear and well conditioned, where voltages and
+    speeds alone tell β from the motor's damping N² K²/R only through η. The mechanical
+    parameters are then fitted as for a torque-driven robot, driven by the measured torques
+    (the efforts, else N K i through the gear), so their refinement cannot move K and R.
+    Without readings, or with ``use_drive=False``, the fit uses the voltages and speeds.
     """
     if not isinstance(base_model, DiffDrive):
         raise ValueError(f'fit: base_model is {base_model.kind!r}; fit identifies diff_drive '
@@ -866,8 +1170,19 @@ def fit(base_model: Model[Any], records: Sequence[Record],
     if (MOTOR_PAIR[0] in free) != (MOTOR_PAIR[1] in free):
         raise ValueError(f'fit = {list(fit)!r}: {MOTOR_PAIR[0]} and {MOTOR_PAIR[1]} are fitted '
                          'together (the data determine K/R and K²/R)')
-    return _identify(_DiffDriveProblem(base_model), records, free, refine, window, measurement,
-                     max_step, refine_duration)
+    route = _drive_route(records) if base_model.actuator_kind == 'dc_motor' else 'inputs'
+    if use_drive and route != 'inputs':
+        return _fit_from_drive(base_model, records, free, route, refine, window, measurement,
+                               max_step, refine_duration)
+    result = _identify(_DiffDriveProblem(base_model), records, free, refine, window,
+                       measurement, max_step, refine_duration)
+    partial = [r.name for r in records if r.has_drive] if use_drive and route == 'inputs' \
+        and base_model.actuator_kind == 'dc_motor' else []
+    if partial:
+        return dataclasses.replace(result, warnings=(*result.warnings, (
+            f'records {", ".join(map(repr, partial))} carry efforts or currents but the '
+            'others do not: fitted from the inputs and speeds alone')))
+    return result
 
 
 def fit_first_order(base_model: Model[Any], records: Sequence[Record],
@@ -929,7 +1244,7 @@ def _identify(problem: _Problem, records: Sequence[Record], free: list[str], ref
             if refine:
                 _refine(problem, records, inputs, [d.wheels for d in data], stage, max_step,
                         refine_duration)
-            reasons = _undetermined(base, stage)
+            reasons = {**_undetermined(base, stage), **_out_of_range(base, stage)}
             if not reasons:
                 break
         stage.reasons.update(reasons)

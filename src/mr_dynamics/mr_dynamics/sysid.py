@@ -17,6 +17,7 @@ import os
 from typing import Any, Sequence
 
 import numpy as np
+import numpy.typing as npt
 
 from . import bags
 from .identification import Record
@@ -143,9 +144,12 @@ def record_from_bag(path: str | os.PathLike[str], model: Model[Any], joints: Seq
     the inputs are the wheel commands (``applied_commands``, else ``wheel_commands``) averaged
     over each sample interval, so that their integral is kept exactly; the body twist comes
     from ``twist_topic`` (``odom``, or ``ground_truth`` when asked) at the nearest earlier
-    stamp. Samples before the first command, or more than the longest gap between commands
-    after the last, are left out (a watchdog may act then). Raises ValueError naming the bag
-    and what is missing.
+    stamp. A motor driver's readings: the ``joint_states`` efforts (wheel torques) and the
+    ``robot_state`` motor currents of the same stamps, finite, over the longest unbroken run
+    of samples that has them (at least half), each under the command in force at its stamp
+    (``drive_t``, ``drive_u``: :func:`held_at`). Samples before the first command, or more
+    than the longest gap between commands after the last, are left out (a watchdog may act
+    then). Raises ValueError naming the bag and what is missing.
     """
     topics = bags.topic_types(path)
     ns = namespace.rstrip('/')
@@ -156,11 +160,14 @@ def record_from_bag(path: str | os.PathLike[str], model: Model[Any], joints: Seq
         raise ValueError(f'{path}: needs {ns}/joint_states and {ns}/applied_commands or '
                          f'{ns}/wheel_commands; it has {", ".join(sorted(topics)) or "none"}')
     twist = _by_suffix(topics, twist_topic, 'nav_msgs/msg/Odometry', ns)
-    wanted = [joint_topic, command_topic] + ([twist] if twist else [])
+    state_topic = _by_suffix(topics, 'robot_state', 'mr_dynamics_msgs/msg/RobotState', ns)
+    wanted = [joint_topic, command_topic] + [t for t in (twist, state_topic) if t]
     if speeds_from not in ('positions', 'velocities'):
         raise ValueError(f"speeds_from = {speeds_from!r}: must be 'positions' or 'velocities'")
     field = 'position' if speeds_from == 'positions' else 'velocity'
     samples: list[tuple[float, list[float]]] = []
+    efforts: dict[float, list[float]] = {}
+    currents: dict[float, list[float]] = {}
     commands: list[tuple[float, list[float]]] = []
     twists: list[tuple[float, float, float]] = []
     order = list(joints)
@@ -169,10 +176,14 @@ def record_from_bag(path: str | os.PathLike[str], model: Model[Any], joints: Seq
             index = {n: i for i, n in enumerate(msg.name)}
             values = getattr(msg, field)
             if all(j in index for j in order) and len(values) == len(msg.name):
-                samples.append((_seconds(msg.header.stamp),
-                                [float(values[index[j]]) for j in order]))
+                stamp = _seconds(msg.header.stamp)
+                samples.append((stamp, [float(values[index[j]]) for j in order]))
+                _add_by_joint(efforts, stamp, msg.name, msg.effort, order)
         elif topic == command_topic:
             commands.append((_seconds(msg.header.stamp), _command_values(msg, order)))
+        elif topic == state_topic:
+            _add_by_joint(currents, _seconds(msg.header.stamp), msg.joint_names,
+                          msg.motor_current, order)
         else:
             t = msg.twist.twist
             twists.append((_seconds(msg.header.stamp), float(t.linear.x), float(t.angular.z)))
@@ -184,16 +195,77 @@ def record_from_bag(path: str | os.PathLike[str], model: Model[Any], joints: Seq
     samples = _supported(sorted(dict(samples).items()), commands)
     if len(samples) < 3:
         raise ValueError(f'{path}: fewer than 3 joint_states samples while commands came')
-    t, speeds = _wheel_speeds(np.array([s[0] for s in samples]),
-                              np.array([s[1] for s in samples]), field)
+    stamps = np.array([s[0] for s in samples])
+    t, speeds = _wheel_speeds(stamps, np.array([s[1] for s in samples]), field)
     u = interval_means(t, commands, len(model.input_names))
     measured_twist = None
     if twists:
         times = np.array([s[0] for s in twists])
         index = np.clip(np.searchsorted(times, t, side='right') - 1, 0, len(twists) - 1)
         measured_twist = np.array([twists[i][1:] for i in index])
-    return Record(t=t, u=u, wheel_speeds=speeds,
-                  twist=measured_twist, name=name or os.path.basename(os.fspath(path)))
+    return Record(t=t, u=u, wheel_speeds=speeds, twist=measured_twist,
+                  name=name or os.path.basename(os.fspath(path)),
+                  **_drive_readings(stamps, {'effort': efforts, 'current': currents},
+                                    commands, len(model.input_names)))
+
+
+def _add_by_joint(readings: dict[float, list[float]], stamp: float, names: Sequence[str],
+                  values: Sequence[float], order: Sequence[str]) -> None:
+    """Keep the ``values`` of the joints ``order`` at ``stamp``, if every one is there."""
+    index = {n: i for i, n in enumerate(names)}
+    if len(values) == len(names) and all(j in index for j in order):
+        readings[stamp] = [float(values[index[j]]) for j in order]
+
+
+def _drive_readings(stamps: FloatArray, readings: dict[str, dict[float, list[float]]],
+                    commands: Sequence[tuple[float, Sequence[float]]], inputs: int
+                    ) -> dict[str, FloatArray]:
+    """
+    Return the driver's readings as Record fields (none, if too few).
+
+    They are taken at the longest unbroken run of sample stamps where every kind of reading
+    (finite) is there, if that covers half the samples at least.
+
+    A kind of reading found at fewer than half the samples (a topic not recorded, or empty
+    fields) is left out; a recorder that subscribed to it a moment late only shortens the run.
+    """
+    present = {kind: np.array([float(s) in values and all(map(math.isfinite, values[float(s)]))
+                               for s in stamps]) for kind, values in readings.items()}
+    kinds = [kind for kind, there in present.items() if 2 * np.count_nonzero(there)
+             >= stamps.size]
+    if not kinds:
+        return {}
+    every = np.logical_and.reduce([present[kind] for kind in kinds])
+    first, last = _longest_run(every)
+    if 2 * (last - first) < stamps.size:
+        return {}
+    times = stamps[first:last]
+    fields = {kind: np.array([readings[kind][float(s)] for s in times]) for kind in kinds}
+    return {**fields, 'drive_t': times, 'drive_u': held_at(times, commands, inputs)}
+
+
+def _longest_run(flags: npt.NDArray[np.bool_]) -> tuple[int, int]:
+    """Return the start and end (exclusive) of the longest run of True in ``flags``."""
+    edges = np.diff(np.concatenate(([0], flags.astype(np.int8), [0])))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    if starts.size == 0:
+        return 0, 0
+    longest = int(np.argmax(ends - starts))
+    return int(starts[longest]), int(ends[longest])
+
+
+def held_at(t: FloatArray, commands: Sequence[tuple[float, Sequence[float]]],
+            inputs: int) -> FloatArray:
+    """
+    Return the command in force at each time of ``t``: the last one stamped before it (or 0).
+
+    A reading stamped t precedes a command stamped t: the simulator publishes after a step,
+    and a command it receives then acts from the next step, which starts at t.
+    """
+    times = np.array([c[0] for c in commands])
+    held = np.array([c[1] for c in commands], dtype=float).reshape(len(commands), inputs)
+    k = np.searchsorted(times, t, side='left') - 1
+    return np.where((k >= 0)[:, None], held[np.maximum(k, 0)], 0.0)
 
 
 def _wheel_speeds(t: FloatArray, values: FloatArray, field: str

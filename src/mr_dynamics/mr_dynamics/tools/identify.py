@@ -4,14 +4,16 @@
 ``identify BAG... --robot BASE.yaml -o ROBOT.yaml``: fit a robot file to recorded tests.
 
 Options: ``[--fit NAME,...] [--namespace NS] [--ground-truth] [--validate BAG ...]
-[--plots DIR] [--window S] [--no-refine] [--inputs wheels|commands]``.
+[--plots DIR] [--window S] [--no-refine] [--no-effort] [--inputs wheels|commands]``.
 
 Each BAG is a rosbag2 bag or a directory of bags (as ``sysid_run`` writes them); every bag is
 one record (:func:`mr_dynamics.sysid.record_from_bag`): the wheel inputs and the
 ``joint_states`` wheel speeds, which are fitted; with ``--ground-truth`` the ``ground_truth``
 twist is fitted instead (and drawn as the measured path), else ``odom`` only gives the path.
 BASE gives the kind, the actuator and every parameter not fitted: a ``diff_drive`` is fitted
-by :func:`mr_dynamics.identification.fit` (default: every parameter its actuator allows); a
+by :func:`mr_dynamics.identification.fit` (default: every parameter its actuator allows; DC
+motors from the bags' wheel efforts and motor currents when every bag has them, unless
+``--no-effort``: the report's ``route`` line says which); a
 ``first_order`` by :func:`mr_dynamics.identification.fit_first_order`, its time constants and
 gains, with BASE's wheel radius and separation mapping the wheel speeds to (v, ω); its inputs
 are by default the recorded wheel inputs (left, right) mapped to ((u_r + u_l)/2,
@@ -72,6 +74,9 @@ def parser() -> argparse.ArgumentParser:
                      help='integral-form window [s] (default 0.25)')
     cli.add_argument('--no-refine', action='store_true',
                      help='skip the refinement on the simulated wheel speeds')
+    cli.add_argument('--no-effort', action='store_true',
+                     help='DC motors: ignore the recorded wheel efforts and motor currents '
+                     '(fit from the voltages and speeds alone)')
     cli.add_argument('--speeds-from', choices=('positions', 'velocities'), default='positions',
                      help='wheel speeds: central differences of the joint_states positions '
                      '(default) or their reported velocities')
@@ -173,7 +178,8 @@ def run_fit(model: Model[Any], records: Sequence[Record], names: Sequence[str],
                 model, records, names, inputs=args.inputs or 'wheels', window=args.window,
                 refine=not args.no_refine, measurement=measurement)
         return identification.fit(model, records, names, window=args.window,
-                                  refine=not args.no_refine, measurement=measurement)
+                                  refine=not args.no_refine, measurement=measurement,
+                                  use_drive=not args.no_effort)
     except ValueError as err:
         raise InputError(f'the fit failed: {err}') from None
 
@@ -223,7 +229,9 @@ def report_lines(result: Fit, validation: Sequence[RecordScore], warnings: Seque
     base = result.base
     how = 'refined on the simulated wheel speeds' if result.refined else 'linear solution'
     lines = [f'{base.kind} ({base.actuator_kind}), {len(result.scores)} records, measured '
-             f'{measurement}, {how}', *estimate_lines(result),
+             f'{measurement}, {how}',
+             f'route: {result.route_summary or identification.ROUTES[result.route]}',
+             *estimate_lines(result),
              f'condition number: {result.condition_number:.4g}',
              f'integral-domain r²: {result.integral_r_squared:.5f}',
              'fit records (simulated wheel speeds):', *score_lines(result.scores)]
@@ -242,7 +250,8 @@ def comment_lines(result: Fit, args: argparse.Namespace, paths: Sequence[Path],
     lines = [f'Identified by identify on {now} from {len(paths)} bag(s), base {args.robot}, '
              f'measured {measurement}, window {args.window:g} s'
              f'{", refined" if result.refined else ""}:',
-             *[f'  {os.fspath(p)}' for p in paths]]
+             *[f'  {os.fspath(p)}' for p in paths],
+             f'Route: {result.route_summary or identification.ROUTES[result.route]}']
     if result.base.kind == 'first_order' and result.inputs == 'wheels':
         lines.append('Commands are the wheel inputs (left, right) as ((u_r + u_l)/2, '
                      '(u_r - u_l)/2) in their unit.')
