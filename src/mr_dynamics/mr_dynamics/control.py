@@ -171,6 +171,14 @@ class InverseDynamicsController:
         a, _ = self.affine(self.inverse_state(x))
         self._pinv = np.linalg.pinv(a[self.rate_rows][:, self.drive_inputs])
 
+    @property
+    def inverse_map(self) -> FloatArray:
+        """Pseudo-inverse of A (drive inputs × controlled rate rows) of the last linearisation."""
+        if self._pinv is None:
+            raise ValueError('inverse_map: no linearisation yet (call update_matrix)')
+        inverse: FloatArray = np.asarray(self._pinv, dtype=float)
+        return inverse
+
     def inputs_for_rate(self, x: FloatArray, rate: Sequence[float],
                         fresh_matrix: bool = True) -> FloatArray:
         """

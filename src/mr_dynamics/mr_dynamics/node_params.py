@@ -164,6 +164,8 @@ class SimulatorParams(RobotNodeParams):
                                             'state topic (sensor-data QoS); empty: off')
     loop_priority: int = integer(0, '', 'SCHED_FIFO priority of the realtime loop thread '
                                  '(needs CAP_SYS_NICE); 0: normal scheduling', ge=0, le=99)
+    fleet_file: str = text('', 'a fleet file (robots: name, robot file, initial_pose): simulate '
+                           'every robot of it in this process, each in its own namespace')
     cmd_vel_bridge: bool = flag(False, 'host the cmd_vel bridge in this process (node '
                                 'cmd_vel_bridge, same namespace and parameters), ticked before '
                                 'each step with the exact state: its commands act at the same '

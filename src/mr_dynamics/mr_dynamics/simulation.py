@@ -28,6 +28,7 @@ class CommandError(ValueError):
 
 
 TIMEOUT_BEHAVIORS = ('brake', 'coast')
+PI, TURN = math.pi, 2.0 * math.pi  # [rad]
 
 
 class Simulation:
@@ -106,6 +107,18 @@ class Simulation:
         self._x_array = None
 
     @property
+    def command_time_ns(self) -> int | None:
+        """Stamp of the held command [ns] (None: none held); it goes stale after the timeout."""
+        return self._command_time_ns
+
+    @command_time_ns.setter
+    def command_time_ns(self, value: int | None) -> None:
+        self._command_time_ns = value
+        #: The last step count at which the held command is fresh (-1: none is).
+        self._fresh_until = -1 if value is None else \
+            (value + self.command_timeout_ns - self.start_ns) // self.dt_ns
+
+    @property
     def time_ns(self) -> int:
         """Sim time [ns]: the anchor time plus steps × dt (steps counted since the anchor)."""
         return self.start_ns + self.step_count * self.dt_ns
@@ -117,7 +130,7 @@ class Simulation:
         The held command is dropped, since its stamp belongs to the old timeline.
         """
         self.start_ns, self.step_count = int(time_ns), 0
-        self.command_time_ns: int | None = None
+        self.command_time_ns = None
 
     def reset(self, reset_time: bool = False) -> None:
         """Back to the initial state; the held command and any fault are cleared."""
@@ -194,6 +207,16 @@ class Simulation:
         self.velocity_target = np.array(target, dtype=float)
         self.command_time_ns = self.time_ns
 
+    @property
+    def command(self) -> FloatArray:
+        """Return the inputs held (saturated): applied while fresh, unless a velocity is held."""
+        return self._command
+
+    @command.setter
+    def command(self, value: FloatArray) -> None:
+        self._command = value
+        self._command_list: list[float] = value.tolist()
+
     def step(self) -> bool:
         """
         Advance one step; False once in a fault (``fault`` says why).
@@ -203,27 +226,49 @@ class Simulation:
         """
         if self.fault:
             return False
-        u = self.applied_input()
-        if self.velocity_target is not None and not self.command_stale:
-            self.servo.integrate(self.x, self.velocity_target, self.dt)
-        x = self._advance(self._state, u.tolist(), self.dt)
+        if self.step_count <= self._fresh_until and self.velocity_target is None:
+            u = self._command_list  # the common case: a fresh held command (applied_input)
+        else:
+            u = self.applied_input().tolist()
+            if self.velocity_target is not None and not self.command_stale:
+                self.servo.integrate(self.x, self.velocity_target, self.dt)
+        x = self._advance(self._state, u, self.dt)
         if not math.isfinite(sum(x)):  # any nan or inf makes the sum non-finite
             bad = [n for n, v in zip(self.model.state_names, x) if not math.isfinite(v)]
             self.fault = (f'state became non-finite at step {self.step_count + 1} '
                           f'(t = {self.time_ns / 1e9:.3f} s): {", ".join(bad)}')
             return False
         for i in self._wrapped:
-            x[i] = wrap_angle(x[i])
+            x[i] = (x[i] + PI) % TURN - PI  # wrap_angle, inlined
         self._state, self._x_array = x, None
         self.step_count += 1
         if self.step_count % self.odometry_every == 0:
-            gyro = self.model.pose(self.x)[2] if self.model.odometry_yaw_from_gyro else None
-            angles = self.sensors.encoder(self.model.wheel_positions(self.x))
-            self.odometry.update(angles, self.odometry_every * self.dt, gyro)
-            self._read_sensors(angles)
-            self._check_speed()
-            self.fault = self.fault or self.model.fault(self.x)
+            self._odometry_update()
         return not self.fault
+
+    def take_state(self, state: list[float], step_count: int) -> None:
+        """
+        Take the state ``state`` reached at ``step_count`` by another stepper (a fleet's).
+
+        The state is as :meth:`step` leaves it (finite, angles wrapped); nothing else runs: at
+        an odometry step, call :meth:`odometry_step` next.
+        """
+        self._state, self._x_array = state, None
+        self.step_count = step_count
+
+    def odometry_step(self) -> bool:
+        """Do what :meth:`step` does at the odometry rate; False once in a fault."""
+        self._odometry_update()
+        return not self.fault
+
+    def _odometry_update(self) -> None:
+        """Update the encoder odometry and sensor readings; check the speed bound and faults."""
+        gyro = self.model.pose(self.x)[2] if self.model.odometry_yaw_from_gyro else None
+        angles = self.sensors.encoder(self.model.wheel_positions(self.x))
+        self.odometry.update(angles, self.odometry_every * self.dt, gyro)
+        self._read_sensors(angles)
+        self._check_speed()
+        self.fault = self.fault or self.model.fault(self.x)
 
     def _check_speed(self) -> None:
         """Fault when a twist component exceeds ``speed_limit`` (a diverging integration)."""

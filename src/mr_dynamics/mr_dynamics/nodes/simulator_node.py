@@ -69,14 +69,20 @@ class SimulatorNode(Node):
         self._thread = threading.Thread(target=self._run, name='sim_loop', daemon=True)
 
     # --- set-up ---------------------------------------------------------------------------
-    def _read_parameters(self, args: list[str] | None) -> None:
+    def _own_parameters(self, args: list[str] | None,
+                        robot_prefixes: tuple[str, ...]) -> SimulatorParams:
+        """Read the node's parameters; a hosted bridge's are accepted (and left to it)."""
         hosting = self.has_parameter('cmd_vel_bridge') and \
             self.get_parameter('cmd_vel_bridge').value is True
-        p = self.params = node_parameters(
+        return node_parameters(
             self, SimulatorParams, args,
-            other_prefixes=('model.', *(bridge.AXIS_PREFIXES if hosting else ())),
+            other_prefixes=robot_prefixes + (bridge.AXIS_PREFIXES if hosting else ()),
             others=bridge.BridgeParams.names() if hosting else ())
+
+    def _read_parameters(self, args: list[str] | None) -> None:
+        p = self.params = self._own_parameters(args, ('model.',))
         model, joints, self.robot_source = model_from_node(self, args, p.robot_file, p.joints)
+        self.robot_kind = model.kind
         self._check_dt(model, p.dt, p.integrator, p.unstable_dt)
         self.publish_every = max(1, int(round(1.0 / (p.publish_rate * p.dt))))
         self.sim = Simulation(model, joints, p.dt, p.integrator, p.command_timeout,
@@ -213,15 +219,17 @@ class SimulatorNode(Node):
             f'{self.get_name()}_services', namespace=self.get_namespace(),
             context=self.context, use_global_arguments=False)
         group = ReentrantCallbackGroup()
-        for srv_type, name, callback in ((Reset, 'reset', self._on_reset),
-                                         (SetPose, 'set_pose', self._on_set_pose),
-                                         (SetBool, 'pause', self._on_pause),
-                                         (Step, 'step', self._on_step)):
+        for srv_type, name, callback in self._service_table():
             self._service_node.create_service(srv_type, name, callback, callback_group=group)
         self._service_executor = MultiThreadedExecutor(num_threads=2, context=self.context)
         self._service_executor.add_node(self._service_node)
         self._service_thread = threading.Thread(target=self._spin_services, name='services',
                                                 daemon=True)
+
+    def _service_table(self) -> list[tuple[Any, str, Any]]:
+        """(type, name, callback) of the services."""
+        return [(Reset, 'reset', self._on_reset), (SetPose, 'set_pose', self._on_set_pose),
+                (SetBool, 'pause', self._on_pause), (Step, 'step', self._on_step)]
 
     def _spin_services(self) -> None:
         while not self._stop.is_set() and self.context.ok():
@@ -236,18 +244,21 @@ class SimulatorNode(Node):
         """
         sys.setswitchinterval(2e-4)
         gc.freeze()
+        self.get_logger().info(self._start_line())
+        self._thread.start()
+        self._service_thread.start()
+
+    def _start_line(self) -> str:
+        """Return the start-up log line: robot, parameters in force, inputs, step and mode."""
         m = self.sim.model
         inputs = ', '.join(f'{name} [{unit}]'
                            for name, unit in zip(m.input_names, m.input_units))
         changed = ', '.join(config.non_defaults(m.params)) or 'none'
-        self.get_logger().info(
-            f'{m.kind} from {self.robot_source}; parameters that differ from the {m.kind} '
-            f'defaults: {changed}; inputs {inputs}; dt = {self.sim.dt * 1e3:g} ms '
-            f'{self.sim.method}, mode {self.mode}'
-            + (f' x{self.rtf:g}' if self.mode == 'realtime' else '')
-            + ('; following /clock' if self.following else ''))
-        self._thread.start()
-        self._service_thread.start()
+        return (f'{m.kind} from {self.robot_source}; parameters that differ from the {m.kind} '
+                f'defaults: {changed}; inputs {inputs}; dt = {self.sim.dt * 1e3:g} ms '
+                f'{self.sim.method}, mode {self.mode}'
+                + (f' x{self.rtf:g}' if self.mode == 'realtime' else '')
+                + ('; following /clock' if self.following else ''))
 
     def stop(self) -> None:
         """Stop and join the loop and service threads."""
@@ -354,23 +365,29 @@ class SimulatorNode(Node):
             ' (time kept: it follows /clock)' if request.reset_time and self.following else '')
         return response
 
-    def _on_set_pose(self, request: SetPose.Request,
-                     response: SetPose.Response) -> SetPose.Response:
+    @staticmethod
+    def _pose_problem(request: SetPose.Request, model: Any) -> str:
+        """Why ``request`` cannot teleport ``model`` ('' if it can)."""
         q = request.pose.orientation
         p = request.pose.position
         norm = (q.x ** 2 + q.y ** 2 + q.z ** 2 + q.w ** 2) ** 0.5
         values = [p.x, p.y, p.z, q.x, q.y, q.z, q.w]
         roll, pitch = conv.roll_pitch_from_quaternion(q) if norm > 0.0 else (0.0, 0.0)
         if not all(np.isfinite(values)) or norm < 1e-9:
-            response.success, response.message = False, (
-                f'set_pose: pose {values} must be finite with a non-zero quaternion')
-            return response
+            return f'set_pose: pose {values} must be finite with a non-zero quaternion'
         if abs(p.z) > 1e-9 or max(abs(roll), abs(pitch)) > 1e-9:
-            lean = '' if self.sim.model.planar else ' (a lean is kept as it is)'
-            response.success, response.message = False, (
-                f'set_pose: position.z = {p.z:g}, roll = {roll:g}, pitch = {pitch:g}: must be 0: '
-                f'it moves the {self.sim.model.kind} on the ground plane (x, y, yaw){lean}')
+            lean = '' if model.planar else ' (a lean is kept as it is)'
+            return (f'set_pose: position.z = {p.z:g}, roll = {roll:g}, pitch = {pitch:g}: must '
+                    f'be 0: it moves the {model.kind} on the ground plane (x, y, yaw){lean}')
+        return ''
+
+    def _on_set_pose(self, request: SetPose.Request,
+                     response: SetPose.Response) -> SetPose.Response:
+        problem = self._pose_problem(request, self.sim.model)
+        if problem:
+            response.success, response.message = False, problem
             return response
+        q, p = request.pose.orientation, request.pose.position
         with self._lock:
             self.sim.teleport(p.x, p.y, conv.yaw_from_quaternion(q), request.zero_velocity)
             self._publish_outputs(force=True)
@@ -572,7 +589,7 @@ class SimulatorNode(Node):
         graph = self._check_graph()
         self._measured_rtf = steps * self.sim.dt / max(now - t0, 1e-9)
         status = DiagnosticStatus(name=f'{self.get_fully_qualified_name()}: simulation',
-                                  hardware_id=self.sim.model.kind)
+                                  hardware_id=self.robot_kind)
         status.level = DiagnosticStatus.ERROR if fault or graph else (
             DiagnosticStatus.WARN if self._counters['rejected_commands'] else DiagnosticStatus.OK)
         status.message = fault or graph or ('paused' if self.paused else 'running')
@@ -585,6 +602,18 @@ class SimulatorNode(Node):
         self._pub_diag.publish(array)
 
 
+def make_simulator(args: list[str] | None = None) -> SimulatorNode:
+    """Make the simulator of one robot, or of a fleet when ``fleet_file`` is given."""
+    probe = rclpy.create_node('simulator', automatically_declare_parameters_from_overrides=True)
+    fleet_file = probe.get_parameter('fleet_file').value if probe.has_parameter('fleet_file') \
+        else ''
+    probe.destroy_node()
+    if fleet_file:
+        from .fleet_node import FleetNode
+        return FleetNode(args)
+    return SimulatorNode(args)
+
+
 def main(args: list[str] | None = None) -> None:
     """Entry point of ``ros2 run mr_dynamics simulator``."""
-    run('simulator', SimulatorNode, args)
+    run('simulator', make_simulator, args)

@@ -1,0 +1,149 @@
+#!/usr/bin/env python3
+# Copyright 2026 mr_dynamics developers
+# SPDX-License-Identifier: Apache-2.0
+"""Fleet benchmark: N diff-drive robots in one simulator process; prints, asserts nothing.
+
+For each N: a grid fleet (``tools.fleet_grid``) runs with the cmd_vel bridge for every robot
+(``-p cmd_vel_bridge:=true``) and odometry, TF and joint states at 50 Hz per robot. A listener
+process subscribes (raw bytes, no decoding) to every robot's odom and joint_states, so they
+are really sent; this process drives every robot by cmd_vel (0.3 m/s, 0.2 rad/s, re-sent each
+second; cmd_vel_timeout 2 s) and reads the simulator's diagnostics. Figures: in real time, the
+real-time factor reached, step overruns and the simulator process's CPU (% of one core); in
+fast mode, the speed (sim seconds per wall second). Medians over --repeats runs.
+
+    scripts/bench.sh benchmarks/bench_fleet.py --sizes 1,10,100,300,1000 --duration 10
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+from ament_index_python.packages import get_package_prefix
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Twist
+import rclpy
+import yaml
+
+from bench_simulator import proc_usage, ROBOT
+from mr_dynamics import fleet
+
+LISTENER = '''
+import sys, rclpy
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import JointState
+rclpy.init()
+node = rclpy.create_node('bench_fleet_listener')
+for k in range(1, int(sys.argv[1]) + 1):
+    for kind, topic in ((Odometry, 'odom'), (JointState, 'joint_states')):
+        node.create_subscription(kind, f'/robot{k}/{topic}', lambda m: None, 10, raw=True)
+try:
+    rclpy.spin(node)
+except KeyboardInterrupt:
+    pass
+'''
+
+
+def start(count: int, mode: str, directory: str) -> list[subprocess.Popen]:
+    path = os.path.join(directory, f'fleet_{count}.yaml')
+    with open(path, 'w', encoding='utf-8') as stream:
+        yaml.safe_dump(fleet.grid(count, ROBOT, spacing=2.0), stream)
+    exe = os.path.join(get_package_prefix('mr_dynamics'), 'lib', 'mr_dynamics', 'simulator')
+    sim = subprocess.Popen([exe, '--ros-args', '-p', f'fleet_file:={path}', '-p', f'mode:={mode}',
+                            '-p', 'cmd_vel_bridge:=true', '-p', 'publish_rate:=50.0',
+                            '-p', 'cmd_vel_timeout:=2.0'],
+                           stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+    listener = subprocess.Popen([sys.executable, '-c', LISTENER, str(count)],
+                                stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+    return [sim, listener]
+
+
+def run_once(node, count: int, mode: str, duration: float, warmup: float,
+             directory: str) -> dict[str, float]:
+    procs = start(count, mode, directory)
+    counters: dict[str, str] = {}
+
+    def on_diag(msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            if status.name.startswith('/simulator'):
+                counters.clear()
+                counters.update({kv.key: kv.value for kv in status.values})
+    subs = [node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 10)]
+    pubs = [node.create_publisher(Twist, f'/robot{k}/cmd_vel', 10) for k in range(1, count + 1)]
+    twist = Twist()
+    twist.linear.x, twist.angular.z = 0.3, 0.2
+    last_sent = [0.0]
+
+    def spin_for(seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end or not counters:
+            if time.monotonic() - last_sent[0] >= 1.0:
+                for pub in pubs:
+                    pub.publish(twist)
+                last_sent[0] = time.monotonic()
+            rclpy.spin_once(node, timeout_sec=0.01)
+
+    def snapshot() -> tuple[float, int, int]:
+        marker = counters.get('sim_time')
+        while counters.get('sim_time') == marker:
+            spin_for(0.0)
+        return (float(counters['sim_time']), int(counters['step_overruns']),
+                int(counters['steps']))
+
+    try:
+        spin_for(warmup + 0.02 * count ** 0.5)
+        sim0, over0, steps0 = snapshot()
+        cpu0, wall0 = proc_usage(procs[0].pid)[0], time.monotonic()
+        spin_for(duration)
+        sim1, over1, steps1 = snapshot()
+        cpu1, wall1 = proc_usage(procs[0].pid)[0], time.monotonic()
+    finally:
+        for sub in subs:
+            node.destroy_subscription(sub)
+        for pub in pubs:
+            node.destroy_publisher(pub)
+        for proc in procs:
+            proc.send_signal(2)
+        for proc in procs:
+            proc.wait(20)
+    return {'rtf': (sim1 - sim0) / (wall1 - wall0),
+            'overrun_pct': 100.0 * (over1 - over0) / max(steps1 - steps0, 1),
+            'cpu_pct': 100.0 * (cpu1 - cpu0) / (wall1 - wall0)}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--sizes', default='1,10,100,300,1000', help='fleet sizes N')
+    parser.add_argument('--duration', type=float, default=10.0, help='measured window [s]')
+    parser.add_argument('--warmup', type=float, default=3.0, help='ignored start-up [s]')
+    parser.add_argument('--repeats', type=int, default=3, help='runs per figure (median)')
+    args = parser.parse_args()
+    rclpy.init()
+    node = rclpy.create_node('bench_fleet')
+    print(f'fleet benchmark: diff_drive robots, dt = 1 ms RK4, cmd_vel bridged for every robot, '
+          f'odom/TF/joint_states at 50 Hz per robot; {args.duration:g} s windows, median of '
+          f'{args.repeats}; {os.cpu_count()} cores')
+    print('| robots | real-time factor (realtime) | step overruns | CPU (% of one core) | '
+          'fast mode (x real time) |')
+    print('|---|---|---|---|---|')
+    with tempfile.TemporaryDirectory() as directory:
+        for count in (int(n) for n in args.sizes.split(',')):
+            real = [run_once(node, count, 'realtime', args.duration, args.warmup, directory)
+                    for _ in range(args.repeats)]
+            fast = [run_once(node, count, 'fast', args.duration, args.warmup, directory)
+                    for _ in range(args.repeats)]
+            med = {k: statistics.median(r[k] for r in real) for k in real[0]}
+            speed = statistics.median(r['rtf'] for r in fast)
+            print(f'| {count} | {med["rtf"]:.4f} | {med["overrun_pct"]:.2f} % | '
+                  f'{med["cpu_pct"]:.1f} % | {speed:.2f} |', flush=True)
+    node.destroy_node()
+    rclpy.shutdown()
+
+
+if __name__ == '__main__':
+    main()

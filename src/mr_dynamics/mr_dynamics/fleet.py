@@ -1,0 +1,334 @@
+# Copyright 2026 mr_dynamics developers
+# SPDX-License-Identifier: Apache-2.0
+"""
+A fleet: many robots in one simulation on one clock, stepped together by kind (no ROS).
+
+A fleet file lists the robots::
+
+    robots:
+      - {name: robot1, robot: config/robots/diff_drive.yaml, initial_pose: [0.0, 0.0, 0.0]}
+      - {name: robot2, robot: config/robots/omni3.yaml, initial_pose: [2.0, 0.0, 1.57]}
+
+(``robot`` paths relative to the fleet file's directory). Each robot keeps a
+:class:`~mr_dynamics.simulation.Simulation` for what is its own (commands, odometry, sensors,
+faults, reset, teleport); the integration is done for all robots of one kind at once by a
+:class:`~mr_dynamics.batch.Batch`, so a robot follows the same doubles as alone under the same
+held commands. Per step everything is vectorised over the robots: the held commands, the
+watchdog (coast; or the brake, the single simulator's law through each robot's own wheel-speed
+map and servo gains, equal to it within rounding), the step, the finiteness check; per robot
+work runs only at the odometry rate. Velocity (wheel-speed servo) commands are not taken.
+Robots never interact: there are no collisions.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import math
+import os
+import re
+from typing import Any, Iterator, Mapping, Sequence
+
+import numpy as np
+import yaml
+
+from . import config, stability
+from .batch import Batch
+from .models.base import FloatArray, Model
+from .sensors import SensorSpec
+from .simulation import Simulation, TIMEOUT_BEHAVIORS
+
+#: A robot name: also its namespace and TF prefix, so a plain ROS name token.
+ROBOT_NAME = re.compile(r'^[A-Za-z][A-Za-z0-9_]*$')
+
+
+@dataclasses.dataclass(frozen=True)
+class RobotSpec:
+    """One robot of a fleet file: its name, robot file and initial pose [m, m, rad]."""
+
+    name: str
+    robot: str
+    initial_pose: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+def read_fleet_file(path: str | os.PathLike[str]) -> list[RobotSpec]:
+    """Return the robots of a fleet file; config.ConfigError naming the entry and field."""
+    try:
+        with open(path, encoding='utf-8') as stream:
+            document = yaml.safe_load(stream)
+    except (OSError, yaml.YAMLError) as err:
+        raise config.ConfigError(f'{path}: cannot read the fleet file: {err}'.replace(
+            '\n', ' ')) from None
+    entries = document.get('robots') if isinstance(document, Mapping) else None
+    if not isinstance(entries, list) or not entries:
+        raise config.ConfigError(f'{path}: needs "robots:", a non-empty list of '
+                                 '{name, robot, initial_pose}')
+    base = os.path.dirname(os.path.abspath(path))
+    specs = [_robot_spec(path, i, entry, base) for i, entry in enumerate(entries)]
+    names = [s.name for s in specs]
+    for i, name in enumerate(names):
+        if name in names[:i]:
+            raise config.ConfigError(f'{path}: robots[{i}].name = {name!r}: given twice')
+    return specs
+
+
+def _robot_spec(path: Any, index: int, entry: Any, base: str) -> RobotSpec:
+    where = f'{path}: robots[{index}]'
+    if not isinstance(entry, Mapping):
+        raise config.ConfigError(f'{where} = {entry!r}: must be a mapping with name, robot '
+                                 'and initial_pose')
+    unknown = sorted(set(entry) - {'name', 'robot', 'initial_pose'})
+    if unknown:
+        raise config.ConfigError(f'{where}: unknown key(s) {", ".join(map(str, unknown))}; '
+                                 'valid: name, robot, initial_pose')
+    name = entry.get('name')
+    if not isinstance(name, str) or not ROBOT_NAME.match(name):
+        raise config.ConfigError(f'{where}.name = {name!r}: must be a name of letters, digits '
+                                 'and _, starting with a letter (it is the namespace)')
+    robot = entry.get('robot')
+    if not isinstance(robot, str) or not robot:
+        raise config.ConfigError(f'{where}.robot = {robot!r}: must be a robot file path')
+    robot = robot if os.path.isabs(robot) else os.path.join(base, robot)
+    if not os.path.isfile(robot):
+        raise config.ConfigError(f'{where}.robot = {entry["robot"]!r}: no such file '
+                                 f'({robot})')
+    pose = entry.get('initial_pose', [0.0, 0.0, 0.0])
+    if not isinstance(pose, (list, tuple)) or len(pose) != 3 or not all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+            for v in pose):
+        raise config.ConfigError(f'{where}.initial_pose = {pose!r}: need 3 finite numbers '
+                                 '[x m, y m, yaw rad]')
+    return RobotSpec(name, robot, (float(pose[0]), float(pose[1]), float(pose[2])))
+
+
+def grid(count: int, robot: str, spacing: float = 1.0, prefix: str = 'robot'
+         ) -> dict[str, Any]:
+    """
+    Fleet-file mapping of ``count`` robots ``<prefix>1..N`` on a square grid.
+
+    The grid is ``spacing`` [m] apart, rows along x, all facing +x.
+    """
+    if count < 1:
+        raise ValueError(f'count = {count!r}: must be >= 1')
+    if not (spacing > 0.0 and math.isfinite(spacing)):
+        raise ValueError(f'spacing = {spacing!r}: must be a finite number > 0 [m]')
+    if not ROBOT_NAME.match(prefix):
+        raise ValueError(f'prefix = {prefix!r}: must start with a letter; letters, digits, _')
+    columns = math.ceil(math.sqrt(count))
+    return {'robots': [{'name': f'{prefix}{k + 1}', 'robot': robot,
+                        'initial_pose': [spacing * (k % columns), spacing * (k // columns), 0.0]}
+                       for k in range(count)]}
+
+
+@dataclasses.dataclass(frozen=True)
+class FleetSettings:
+    """What every robot of a fleet shares with the simulator's settings (see SimulatorParams)."""
+
+    dt: float = 0.001
+    method: str = 'rk4'
+    command_timeout: float = 0.5
+    timeout_behavior: str = 'brake'
+    odometry_every: int = 10
+    sensors: SensorSpec = SensorSpec()
+
+
+class _Group:
+    """The robots of one kind: their batch, states (columns) and held commands."""
+
+    def __init__(self, sims: Sequence[Simulation], settings: FleetSettings) -> None:
+        self.sims = list(sims)
+        self.batch = Batch([s.model for s in sims])
+        self.x = np.array([s.x for s in sims], dtype=float).T.copy()          # (n, N)
+        self.u = np.array([s.command for s in sims], dtype=float).T.copy()    # (m, N)
+        self.command_ns = np.zeros(len(sims), dtype=np.int64)
+        self.commanded = np.zeros(len(sims), dtype=bool)
+        self.running = np.ones(len(sims), dtype=bool)
+        self.brakes = settings.timeout_behavior == 'brake'
+        self._brake_maps(sims)
+
+    def _brake_maps(self, sims: Sequence[Simulation]) -> None:
+        """Each robot's wheel-speed map (wheels × states, linear) and servo, for the brake."""
+        first = sims[0]
+        self.drive = list(first.servo.inputs)
+        n = len(first.model.state_names)
+        eye = np.eye(n)
+        self.wheel_map = np.array([
+            [s.model.wheel_speeds(eye[k])[:len(self.drive)] for k in range(n)]
+            for s in sims]).transpose(2, 1, 0) if self.drive else np.zeros((0, n, len(sims)))
+        self.brake_gains = np.array([s.servo.gains for s in sims]).T if self.drive else None
+        self.low = np.array([s.low for s in sims]).T
+        self.high = np.array([s.high for s in sims]).T
+
+    def inputs(self, time_ns: int, timeout_ns: int) -> FloatArray:
+        """Return every robot's input for the next step: its held command, or the watchdog's."""
+        fresh = self.commanded & (time_ns - self.command_ns <= timeout_ns)
+        if fresh.all():
+            return self.u
+        watchdog = np.zeros_like(self.u)
+        if self.brakes and self.drive:
+            speeds = np.einsum('wkn,kn->wn', self.wheel_map, self.x)
+            gains = self.brake_gains
+            assert gains is not None
+            watchdog[self.drive] = np.clip(-gains * speeds, self.low[self.drive],
+                                           self.high[self.drive])
+        return np.where(fresh, self.u, watchdog)
+
+    def step(self, time_ns: int, timeout_ns: int, dt: float, method: str) -> list[int]:
+        """Step every running robot; return the robots whose new state is not finite."""
+        with np.errstate(invalid='ignore', over='ignore'):  # a diverging robot: its fault
+            x = self.batch.advance(self.x, self.inputs(time_ns, timeout_ns), dt, method)
+        finite = np.isfinite(x).all(axis=0)
+        keep = self.running & finite
+        self.x = np.where(keep, x, self.x)
+        return [int(j) for j in np.flatnonzero(self.running & ~finite)]
+
+    def sync_in(self, j: int, step_count: int) -> Simulation:
+        """Robot j's Simulation brought up to the fleet's state, command and step count."""
+        sim = self.sims[j]
+        sim.take_state(self.x[:, j].tolist(), step_count)
+        sim.command = self.u[:, j].copy()
+        sim.command_time_ns = int(self.command_ns[j]) if self.commanded[j] else None
+        return sim
+
+    def hold(self, which: FloatArray, u: FloatArray, time_ns: int) -> int:
+        """Hold inputs ``u`` (m, N) for the robots ``which`` (a mask), saturated; clipped count."""
+        clipped = np.clip(u[:, which], self.low[:, which], self.high[:, which])
+        self.u[:, which] = clipped
+        self.commanded[which] = True
+        self.command_ns[which] = time_ns
+        return int(np.count_nonzero(clipped != u[:, which]))
+
+    def sync_out(self, j: int) -> None:
+        """Copy robot j's state, command and command time from its Simulation."""
+        sim = self.sims[j]
+        self.x[:, j] = sim.x
+        self.u[:, j] = sim.command
+        self.commanded[j] = sim.command_time_ns is not None
+        self.command_ns[j] = sim.command_time_ns or 0
+        self.running[j] = not sim.fault
+
+
+class Fleet:
+    """The robots of a fleet on one clock (see the module docstring)."""
+
+    def __init__(self, specs: Sequence[RobotSpec], settings: FleetSettings = FleetSettings()
+                 ) -> None:
+        if settings.timeout_behavior not in TIMEOUT_BEHAVIORS:
+            raise ValueError(f'timeout_behavior = {settings.timeout_behavior!r}: must be one '
+                             f'of {", ".join(TIMEOUT_BEHAVIORS)}')
+        self.settings = settings
+        self.names = tuple(s.name for s in specs)
+        self.sims: list[Simulation] = []
+        for spec in specs:
+            model, joints = config.load_robot(spec.robot)
+            self.sims.append(self._simulation(model, joints, spec.initial_pose))
+        self.dt_ns = self.sims[0].dt_ns
+        self.step_count = 0
+        self.start_ns = 0
+        self.groups: list[_Group] = []
+        self._where: list[tuple[_Group, int]] = [None] * len(specs)  # type: ignore[list-item]
+        for members in self._by_kind().values():
+            group = _Group([self.sims[i] for i in members], settings)
+            self.groups.append(group)
+            for j, i in enumerate(members):
+                self._where[i] = (group, j)
+
+    def _simulation(self, model: Model[Any], joints: Sequence[str],
+                    pose: tuple[float, float, float]) -> Simulation:
+        s = self.settings
+        return Simulation(model, joints, s.dt, s.method, s.command_timeout, pose,
+                          velocity_servo_gain=0.0, odometry_every=s.odometry_every,
+                          timeout_behavior=s.timeout_behavior,
+                          speed_limit=stability.speed_bound(model), sensors=s.sensors)
+
+    def _by_kind(self) -> dict[tuple[Any, ...], list[int]]:
+        """Robot indices grouped by what a batch needs equal: kind, states and inputs."""
+        groups: dict[tuple[Any, ...], list[int]] = {}
+        for i, sim in enumerate(self.sims):
+            m = sim.model
+            groups.setdefault((m.kind, m.state_names, m.input_names), []).append(i)
+        return groups
+
+    @property
+    def time_ns(self) -> int:
+        """Sim time [ns] of every robot."""
+        return self.start_ns + self.step_count * self.dt_ns
+
+    @property
+    def dt(self) -> float:
+        """Step [s]."""
+        return self.settings.dt
+
+    @property
+    def fault(self) -> str:
+        """Return '': a robot's fault stops that robot, never the fleet."""
+        return ''
+
+    def reset(self, reset_time: bool = False) -> None:
+        """Every robot back to its initial state (and sim time to 0 with ``reset_time``)."""
+        if reset_time:
+            self.step_count = 0
+        for i in range(len(self.sims)):
+            with self.robot(i) as sim:
+                sim.reset(reset_time=reset_time)
+
+    def index(self, name: str) -> int:
+        """Index of robot ``name``; KeyError listing the names."""
+        try:
+            return self.names.index(name)
+        except ValueError:
+            raise KeyError(f'no robot {name!r}; robots: {", ".join(self.names)}') from None
+
+    def step(self) -> list[int]:
+        """Advance every robot one step; return the robots that went into a fault at it."""
+        s = self.settings
+        timeout_ns = self.sims[0].command_timeout_ns
+        faulted = []
+        for group in self.groups:
+            for j in group.step(self.time_ns, timeout_ns, s.dt, s.method):
+                faulted.append(self._fault_non_finite(group, j))
+        self.step_count += 1
+        if self.step_count % s.odometry_every == 0:
+            faulted += self._odometry_step()
+        return faulted
+
+    def _fault_non_finite(self, group: _Group, j: int) -> int:
+        group.running[j] = False
+        sim = group.sims[j]
+        sim.fault = (f'state became non-finite at step {self.step_count + 1} '
+                     f'(t = {self.time_ns / 1e9:.3f} s)')
+        return self.sims.index(sim)
+
+    def _odometry_step(self) -> list[int]:
+        """Per robot, at the odometry rate: its Simulation takes the state (odometry, faults)."""
+        faulted = []
+        for group in self.groups:
+            for j in np.flatnonzero(group.running):
+                sim = group.sync_in(int(j), self.step_count)
+                if not sim.odometry_step():
+                    group.running[j] = False
+                    faulted.append(self.sims.index(sim))
+        return faulted
+
+    @contextlib.contextmanager
+    def robot(self, i: int) -> Iterator[Simulation]:
+        """
+        Robot ``i``'s Simulation, brought up to date, for a change (command, reset, pose).
+
+        What it holds afterwards goes back into the fleet's arrays.
+        """
+        group, j = self._where[i]
+        sim = group.sync_in(j, self.step_count)
+        try:
+            yield sim
+        finally:
+            group.sync_out(j)
+
+    def state(self, i: int) -> Simulation:
+        """Robot ``i``'s Simulation with the current state, to read (see :meth:`robot`)."""
+        group, j = self._where[i]
+        return group.sync_in(j, self.step_count)
+
+    def members(self, group: _Group) -> list[int]:
+        """Fleet indices of the robots of ``group``, in its column order."""
+        return [self.sims.index(sim) for sim in group.sims]

@@ -1,0 +1,218 @@
+# Copyright 2026 mr_dynamics developers
+# SPDX-License-Identifier: Apache-2.0
+"""A fleet in one simulation: files, grids, the same doubles as alone, faults kept apart."""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+import pytest
+import yaml
+
+from mr_dynamics import batch, config, fleet, models, stability
+from mr_dynamics.bridge import axis_settings
+from mr_dynamics.control import InverseDynamicsController, reachable_velocity, TwistReference
+from mr_dynamics.fleet_control import GroupController
+from mr_dynamics.simulation import Simulation
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+ROBOTS = os.path.join(ROOT, 'config', 'robots')
+
+
+def robot_file(kind: str) -> str:
+    return os.path.join(ROBOTS, f'{kind}.yaml')
+
+
+def write(tmp_path, document) -> str:
+    path = tmp_path / 'fleet.yaml'
+    path.write_text(yaml.safe_dump(document))
+    return str(path)
+
+
+# --- files and grids --------------------------------------------------------------------------
+def test_a_fleet_file_gives_names_files_and_poses(tmp_path):
+    path = write(tmp_path, {'robots': [
+        {'name': 'a', 'robot': robot_file('diff_drive'), 'initial_pose': [1, 2, 0.5]},
+        {'name': 'b2', 'robot': os.path.relpath(robot_file('unicycle'), tmp_path)}]})
+    a, b = fleet.read_fleet_file(path)
+    assert (a.name, a.initial_pose) == ('a', (1.0, 2.0, 0.5))
+    assert b.robot == os.path.join(str(tmp_path), os.path.relpath(robot_file('unicycle'),
+                                                                  tmp_path))
+    assert b.initial_pose == (0.0, 0.0, 0.0)
+
+
+@pytest.mark.parametrize('entries, field', [
+    ([], 'robots'),
+    ([{'name': 'a', 'robot': 'nowhere.yaml'}], 'robots[0].robot'),
+    ([{'name': '1a', 'robot': 'R'}], 'robots[0].name'),
+    ([{'name': 'a/b', 'robot': 'R'}], 'robots[0].name'),
+    ([{'name': 'a', 'robot': 'R'}, {'name': 'a', 'robot': 'R'}], 'robots[1].name'),
+    ([{'name': 'a', 'robot': 'R', 'initial_pose': [0, 0]}], 'robots[0].initial_pose'),
+    ([{'name': 'a', 'robot': 'R', 'initial_pose': [0, math.nan, 0]}], 'robots[0].initial_pose'),
+    ([{'name': 'a', 'robot': 'R', 'initial_pose': [0, True, 0]}], 'robots[0].initial_pose'),
+    ([{'name': 'a', 'robot': 'R', 'pose': [0, 0, 0]}], 'robots[0]: unknown key(s) pose'),
+    (['a'], 'robots[0]'),
+])
+def test_a_bad_fleet_file_names_the_entry_and_field(tmp_path, entries, field):
+    entries = [dict(e, robot=robot_file('diff_drive')) if isinstance(e, dict) and
+               e.get('robot') == 'R' else e for e in entries]
+    with pytest.raises(config.ConfigError, match=field.replace('[', r'\[').replace(']', r'\]')
+                       .replace('(', r'\(').replace(')', r'\)')):
+        fleet.read_fleet_file(write(tmp_path, {'robots': entries}))
+
+
+def test_a_grid_places_every_robot_once(tmp_path):
+    document = fleet.grid(10, robot_file('diff_drive'), spacing=2.0)
+    specs = fleet.read_fleet_file(write(tmp_path, document))
+    assert [s.name for s in specs] == [f'robot{k}' for k in range(1, 11)]
+    poses = {s.initial_pose for s in specs}
+    assert len(poses) == 10 and max(p[0] for p in poses) == 6.0 and max(p[1] for p in poses) == 4.0
+    for bad in ({'count': 0}, {'count': 3, 'spacing': 0.0}, {'count': 3, 'prefix': '9x'}):
+        with pytest.raises(ValueError, match=next(iter(bad if len(bad) == 1 else
+                                                       list(bad)[1:]))):
+            fleet.grid(robot=robot_file('diff_drive'), **{'count': 3, **bad})
+
+
+# --- the same doubles as alone ------------------------------------------------------------------
+def alone(spec: fleet.RobotSpec, settings: fleet.FleetSettings) -> Simulation:
+    model, joints = config.load_robot(spec.robot)
+    return Simulation(model, joints, settings.dt, settings.method, settings.command_timeout,
+                      spec.initial_pose, velocity_servo_gain=0.0,
+                      odometry_every=settings.odometry_every,
+                      timeout_behavior=settings.timeout_behavior,
+                      speed_limit=stability.speed_bound(model), sensors=settings.sensors)
+
+
+def specs_of(kinds) -> list[fleet.RobotSpec]:
+    return [fleet.RobotSpec(f'r{k}', robot_file(kind), (0.5 * k, -0.2 * k, 0.3 * k))
+            for k, kind in enumerate(kinds)]
+
+
+VECTORISED = [k for k in models.KINDS if models.model_class(k).vectorised_dynamics]
+
+
+@pytest.mark.parametrize('kind', models.KINDS)
+def test_a_robot_in_a_fleet_follows_the_same_doubles_as_alone(kind):
+    if kind not in VECTORISED:
+        with pytest.raises(ValueError, match=kind):
+            fleet.Fleet(specs_of([kind]))
+        return
+    settings = fleet.FleetSettings(odometry_every=7, command_timeout=0.05)
+    specs = specs_of([kind, 'diff_drive', kind, 'unicycle', kind])
+    crowd = fleet.Fleet(specs, settings)
+    lone = [alone(s, settings) for s in specs]
+    rng = np.random.default_rng(3)
+    for step in range(600):
+        if step % 40 == 0:  # new commands now and then, each fresh until the next
+            for i, sim in enumerate(lone):
+                low, high = sim.low, sim.high
+                u = rng.uniform(np.maximum(low, -1.0), np.minimum(high, 1.0))
+                sim.hold(u)
+                with crowd.robot(i) as member:
+                    member.hold(u)
+        assert crowd.step() == []
+        for sim in lone:
+            assert sim.step()
+    for i, sim in enumerate(lone):
+        member = crowd.state(i)
+        assert member.x.tolist() == sim.x.tolist(), specs[i].name
+        assert member.odometry.pose() == sim.odometry.pose()
+        assert member.joint_positions.tolist() == sim.joint_positions.tolist()
+
+
+def test_one_robots_fault_leaves_the_others_untouched():
+    settings = fleet.FleetSettings(odometry_every=10)
+    specs = specs_of(['diff_drive'] * 3)
+    crowd = fleet.Fleet(specs, settings)
+    lone = [alone(s, settings) for s in specs]
+    for i, sim in enumerate(lone):
+        u = np.array([0.2, 0.3 + 0.1 * i])
+        sim.hold(u)
+        with crowd.robot(i) as member:
+            member.hold(u)
+    for _ in range(50):
+        crowd.step()
+        for sim in lone:
+            sim.step()
+    with crowd.robot(1) as broken:
+        x = broken.x.copy()
+        x[3] = math.inf  # a diverged speed
+        broken.x = x
+    assert crowd.step() == [1]
+    assert 'non-finite' in crowd.state(1).fault
+    for _ in range(100):
+        assert crowd.step() == []
+        for k in (0, 2):
+            lone[k].step()
+    lone[0].step()
+    lone[2].step()
+    for k in (0, 2):
+        assert crowd.state(k).x.tolist() == lone[k].x.tolist()
+    with crowd.robot(1) as broken:
+        broken.reset()
+    crowd.step()
+    assert crowd.state(1).fault == '' and math.isfinite(crowd.state(1).x[3])
+
+
+def test_the_brake_is_the_single_simulators_brake():
+    settings = fleet.FleetSettings(command_timeout=0.05, timeout_behavior='brake')
+    specs = specs_of(['diff_drive', 'diff_drive_dc_motor'])
+    crowd = fleet.Fleet(specs, settings)
+    lone = [alone(s, settings) for s in specs]
+    for i, sim in enumerate(lone):
+        sim.hold(sim.high * 0.5)
+        with crowd.robot(i) as member:
+            member.hold(member.high * 0.5)
+    for _ in range(50):  # driving; then the command goes stale and the watchdog brakes
+        crowd.step()
+        for sim in lone:
+            sim.step()
+    driving = [abs(sim.x[3]) for sim in lone]
+    for _ in range(250):
+        crowd.step()
+        for sim in lone:
+            sim.step()
+    for i, sim in enumerate(lone):
+        assert np.allclose(crowd.state(i).x, sim.x, rtol=1e-9, atol=1e-12)
+        assert abs(crowd.state(i).x[3]) < 0.2 * driving[i]  # it did brake
+
+
+# --- the cmd_vel control law over a group ----------------------------------------------------
+def test_the_group_controller_is_the_scalar_controller():
+    masses = (3.0, 4.0, 6.5, 9.0)
+    robots = [models.create('diff_drive', mass=m, cog_offset=0.01 * k, coulomb_friction=0.02)
+              for k, m in enumerate(masses)]
+    axes = [[axis_settings(m, a, {}, reachable_velocity(m, a)) for a in range(3)]
+            for m in robots]
+    group = GroupController(robots, axes)
+    scalar = [InverseDynamicsController(m, [a.gain for a in ax], [a.integral_gain for a in ax])
+              for m, ax in zip(robots, axes)]
+    refs = [TwistReference([a.limits for a in ax]) for ax in axes]
+    rng = np.random.default_rng(7)
+    x = np.array([m.moving_state((rng.uniform(-1, 1), 0.0, rng.uniform(-2, 2)))
+                  for m in robots]).T
+    group.reference = np.array([c.controllable for c in scalar]).T * \
+        group.twist(x)
+    for r, c, col in zip(refs, scalar, group.reference.T):
+        r.reset(col)
+    for tick in range(200):
+        target = np.array([[rng.uniform(-0.8, 0.8), 0.0, rng.uniform(-1.5, 1.5)]
+                           for _ in robots]).T if tick % 50 == 0 else target
+        group.update_reference(target, 1e-3)
+        twist = group.twist(x)
+        u = group.compute(x, twist, 1e-3)
+        for j, (r, c) in enumerate(zip(refs, scalar)):
+            r.update(target[:, j] * c.controllable, 1e-3)
+            expected = c.compute(x[:, j], r.value, r.rate, 1e-3)
+            assert np.allclose(group.reference[:, j], r.value, rtol=1e-12, atol=1e-15)
+            assert np.allclose(u[:, j], expected, rtol=1e-9, atol=1e-12), tick
+        x = batch.Batch(robots).advance(x, u, 1e-3, 'rk4')
+
+
+def test_a_group_controller_refuses_what_it_is_not_exact_for():
+    robot = models.create('omni3')
+    axes = [axis_settings(robot, a, {}, reachable_velocity(robot, a)) for a in range(3)]
+    with pytest.raises(ValueError, match='omni3'):
+        GroupController([robot], [axes])
