@@ -25,30 +25,48 @@ VARIANTS: dict[str, list[dict[str, object]]] = {
         {'actuator': 'dc_motor', 'coulomb_friction': 0.0, 'rolling_resistance': 0.0}],
     'unicycle': [{}],
     'first_order': [{}],
+    # Stiff tyres on small wheels (the stiffest eigenvalue, r² c_κ N / (v_ε I_0), bounds dt):
+    # floors and stiffnesses chosen so that every draw is RK4-stable at DT.
+    'diff_drive_slip': [
+        {'actuator': 'torque', 'slip_velocity_floor': 0.3, 'longitudinal_stiffness': 6.0},
+        {'actuator': 'dc_motor', 'slip_velocity_floor': 0.4, 'longitudinal_stiffness': 8.0,
+         'friction_coefficient': 0.3}],
+    'omni3': [
+        {'actuator': 'torque'},
+        {'actuator': 'dc_motor', 'wheel_angles': (0.3, 2.2, 4.0), 'friction_x': 0.4,
+         'friction_y': 0.6, 'friction_yaw': 0.05}],
+    'mecanum4': [
+        {'actuator': 'torque', 'friction_x': 0.5, 'friction_y': 0.3, 'friction_yaw': 0.08},
+        {'actuator': 'dc_motor', 'roller_angle': 0.6}],
 }
 VECTORISED = [kind for kind in models.KINDS if models.model_class(kind).vectorised_dynamics]
 
 
 def varied_robots(kind: str, base: dict[str, object], rng: np.random.Generator
                   ) -> list[models.Model]:
-    """ROBOTS models of ``kind`` whose positive top-level numbers are scaled by 0.8-1.25."""
+    """
+    ROBOTS models of ``kind`` whose positive top-level numbers are scaled by 0.8-1.25.
+
+    The numbers are those of ``base`` where it gives them, else the defaults.
+    """
     cls = models.model_class(kind)
     defaults = cls.Params()
     robots = []
     for _ in range(ROBOTS):
         params = dict(base)
         for name in cls.Params.numeric_names():
-            value = getattr(defaults, name, None)
-            if name not in params and isinstance(value, float) and 0.0 < value < math.inf:
+            value = params.get(name, getattr(defaults, name, None))
+            if isinstance(value, float) and 0.0 < value < math.inf:
                 params[name] = value * float(rng.uniform(0.8, 1.25))
         robots.append(models.create(kind, **params))
     return robots
 
 
 def random_start(group: batch.Batch, rng: np.random.Generator) -> np.ndarray:
-    """Rest states with random twists (the twist states only), so that yaw wraps."""
+    """Rest states with random headings and twists (those states only), so that yaw wraps."""
     x0 = group.default_states()
     for j, robot in enumerate(group.models):
+        x0[j, robot.pose_indices[2]] = rng.uniform(-math.pi, math.pi)
         for index, scale in zip(robot.twist_indices, (1.0, 0.3, 4.0)):
             if index is not None:
                 x0[j, index] = rng.uniform(-scale, scale)
@@ -56,7 +74,7 @@ def random_start(group: batch.Batch, rng: np.random.Generator) -> np.ndarray:
 
 
 def random_inputs(group: batch.Batch, rng: np.random.Generator) -> np.ndarray:
-    """Inputs beyond the limits on some robots (saturation) and small on others."""
+    """Return inputs beyond the limits on some robots (saturation), small on others."""
     high = np.array([robot.input_limits()[1] for robot in group.models])
     return rng.uniform(-1.5, 1.5, high.shape) * high
 
@@ -85,6 +103,7 @@ def test_a_robot_in_a_batch_follows_its_own_trajectory_bit_for_bit(kind, variant
     x0, u = random_start(group, rng), random_inputs(group, rng)
     t, X = group.simulate(x0, u, DT, STEPS * DT)
     assert X.shape == (STEPS + 1, ROBOTS, len(group.state_names))
+    assert np.isfinite(X).all(), 'a robot diverged: bit equality of inf and nan shows nothing'
     wrapped = False
     for j, robot in enumerate(group.models):
         t_alone, alone = integrators.simulate(robot, x0[j], u[j], DT, STEPS * DT)
@@ -92,6 +111,32 @@ def test_a_robot_in_a_batch_follows_its_own_trajectory_bit_for_bit(kind, variant
         assert alone.tobytes() == X[:, j].tobytes(), f'robot {j} left its own doubles'
         wrapped |= bool(np.any(np.abs(np.diff(alone[:, 2])) > math.pi))
     assert wrapped, 'no yaw wrapped: the test would not see a wrapping mismatch'
+    assert_every_branch_taken(group, X)
+
+
+def assert_every_branch_taken(group: batch.Batch, X: np.ndarray) -> None:
+    """
+    Check that ``X`` (steps, robots, states) moved sideways where the kind can, and slid.
+
+    Kinds with a lateral velocity state moved sideways; kinds that report wheel slip had
+    wheels both inside and on the friction circle (|F| = μ N), so that the vectorised
+    friction circle is compared with the scalar one on either side.
+    """
+    lateral = group.models[0].twist_indices[1]
+    if lateral is not None:
+        assert np.abs(X[:, :, lateral]).max() > 0.05, 'no robot moved sideways'
+    if group.models[0].wheel_slip(X[0, 0]) is None:
+        return
+    inside = on_circle = False
+    for j, robot in enumerate(group.models):
+        mu = robot.params.friction_coefficient
+        for x in X[::10, j]:
+            _, _, forces = robot.wheel_slip(x)
+            for fx, fy, load in forces:
+                ratio = math.hypot(fx, fy) / (mu * load)
+                inside |= ratio < 0.5
+                on_circle |= ratio > 1.0 - 1e-12
+    assert inside and on_circle, f'tyres inside the circle: {inside}, on it: {on_circle}'
 
 
 @pytest.mark.parametrize('kind', VECTORISED)

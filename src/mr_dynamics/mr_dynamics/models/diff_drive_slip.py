@@ -29,17 +29,24 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, cast, Sequence
+
+import numpy as np
 
 from ._common import (ActuatedParams, wheel_inertia_field, wheel_radius_field,
                       wheel_separation_field)
-from .base import DifferentialWheels, FloatArray, ListFunction, Model, register, WheeledModel
+from .base import (BatchFunction, DifferentialWheels, FloatArray, libm_map, libm_tanh,
+                   ListFunction, Model, register, WheeledModel)
 from ..actuators import WheelTorque
 from ..friction import GRAVITY
 from ..params import param
 
 #: One tyre's (F_x [N], F_y [N], slip ratio κ, slip angle α [rad]).
 TyreForce = tuple[float, float, float, float]
+
+#: A tyre force numpy's hypot puts below this fraction of the friction limit is inside the
+#: circle by math.hypot too (both are within an ulp, 1.1e-16 relative, of the exact value).
+CIRCLE_MARGIN = 1.0 - 1e-9
 
 
 @dataclasses.dataclass(frozen=True)
@@ -87,6 +94,7 @@ class DiffDriveSlip(DifferentialWheels, WheeledModel[DiffDriveSlipParams]):
     wheel_angle_indices = (8, 9)
     mech_velocity_indices = (3, 4, 5, 6, 7)
     twist_indices = (3, 4, 5)
+    vectorised_dynamics = True
 
     def __init__(self, params: DiffDriveSlipParams) -> None:
         super().__init__(params)
@@ -147,6 +155,74 @@ class DiffDriveSlip(DifferentialWheels, WheeledModel[DiffDriveSlipParams]):
                     (torque(u[0], spin_l) - beta * spin_l - r * fxl) / i0,
                     (torque(u[1], spin_r) - beta * spin_r - r * fxr) / i0, spin_l, spin_r]
         return derivative
+
+    @classmethod
+    def batch_dynamics(cls, models: Sequence[Model[Any]]) -> BatchFunction:
+        robots = cast(Sequence[DiffDriveSlip], models)
+
+        def column(values: Sequence[float]) -> FloatArray:
+            return np.array(values, dtype=float)
+        m, b = column([s.params.mass for s in robots]), \
+            column([s.params.cog_offset for s in robots])
+        a, r = column([s.half_track for s in robots]), \
+            column([s.params.wheel_radius for s in robots])
+        inertia = column([s.params.inertia for s in robots])
+        rolling = column([s._rolling for s in robots])
+        smoothing = column([s.params.friction_smoothing for s in robots])
+        i0 = column([s.total_wheel_inertia for s in robots])
+        beta = column([s.params.viscous_friction for s in robots])
+        tyres = cls._batch_tyre(robots)
+        torque = cls._batch_torque(models)
+
+        def derivative(x: FloatArray, u: FloatArray) -> FloatArray:
+            yaw, vx, vy, w, spins = x[2], x[3], x[4], x[5], x[6:8]
+            fx, fy = tyres(np.stack((vx - a * w, vx + a * w)), vy, spins)  # rows: left, right
+            drag = rolling * libm_tanh(vx / smoothing)
+            lateral = fy[0] + fy[1]
+            w_dot = (a * (fx[1] - fx[0]) - b * lateral) / inertia
+            vx_dot = (fx[0] + fx[1] - drag) / m + (vy + b * w) * w
+            vy_dot = lateral / m - vx * w - b * w_dot
+            c, s = np.cos(yaw), np.sin(yaw)
+            spin_dots = (torque(u[:2], spins) - beta * spins - r * fx) / i0
+            return np.concatenate(([vx * c - vy * s, vx * s + vy * c, w, vx_dot, vy_dot, w_dot],
+                                   spin_dots, spins))
+        return derivative
+
+    @staticmethod
+    def _batch_tyre(robots: Sequence[DiffDriveSlip]) -> Callable[
+            [FloatArray, FloatArray, FloatArray], tuple[FloatArray, FloatArray]]:
+        """
+        ``tyres(v_cx, v_cy, spins)``: :attr:`_tyre`'s (F_x, F_y) of both wheels of every robot.
+
+        ``v_cx`` and ``spins`` are (2, N) (left, right rows), ``v_cy`` (N,); the same doubles
+        as :attr:`_tyre`, atan2 and hypot from libm.
+        """
+        def column(values: Sequence[float]) -> FloatArray:
+            return np.array(values, dtype=float)
+        r = column([s.params.wheel_radius for s in robots])
+        eps = column([s.params.slip_velocity_floor for s in robots])
+        limit = column([s.params.friction_coefficient * s.wheel_load for s in robots])
+        longitudinal = column([s.params.longitudinal_stiffness * s.wheel_load for s in robots])
+        lateral = column([-s.params.cornering_stiffness * s.wheel_load for s in robots])
+        atan2, hypot = math.atan2, math.hypot
+
+        def tyres(v_cx: FloatArray, v_cy: FloatArray, spins: FloatArray
+                  ) -> tuple[FloatArray, FloatArray]:
+            rolling = r * spins
+            kappa = (rolling - v_cx) / np.maximum(np.maximum(np.abs(rolling), np.abs(v_cx)), eps)
+            floor = np.maximum(np.abs(v_cx), eps)
+            alpha = libm_map(atan2, np.concatenate((v_cy, v_cy)), floor.ravel())
+            fx, fy = longitudinal * kappa, lateral * alpha.reshape(floor.shape)
+            # math.hypot only where numpy's (within an ulp of it) does not clear the circle.
+            total = np.hypot(fx, fy)
+            near = total > limit * CIRCLE_MARGIN
+            if near.any():
+                total[near] = libm_map(hypot, fx[near], fy[near])
+            # Friction circle: f * limit / total where total > limit; f * 1.0 / 1.0 = f elsewhere.
+            over = near & (total > limit)
+            scale, length = np.where(over, limit, 1.0), np.where(over, total, 1.0)
+            return fx * scale / length, fy * scale / length
+        return tyres
 
     def _kinetic_energy(self, xm: Sequence[float]) -> float:
         p = self.params

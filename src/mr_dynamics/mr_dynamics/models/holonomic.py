@@ -17,12 +17,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import ClassVar, Sequence, TYPE_CHECKING, TypeVar
+from typing import Any, cast, ClassVar, Sequence, TYPE_CHECKING, TypeVar
 
 import numpy as np
 
 from ._common import ActuatedParams, motor_field, torque_field, wheel_inertia_field
-from .base import FloatArray, ListFunction, WheeledModel
+from .base import BatchFunction, FloatArray, ListFunction, Model, WheeledModel
 from ..actuators import DCMotorParams, TorqueActuatorParams, WheelTorque
 from ..params import param
 
@@ -68,6 +68,7 @@ class HolonomicWheeledModel(WheeledModel[HP]):
     pose_indices: ClassVar[tuple[int, int, int]] = (0, 1, 2)
     mech_velocity_indices = (3, 4, 5)
     twist_indices = (3, 4, 5)
+    vectorised_dynamics = True
 
     #: Wheel name from its label: states '<name>_angle', joints '<name>_joint'.
     wheel_name_format: ClassVar[str] = '{label}_wheel'
@@ -116,6 +117,35 @@ class HolonomicWheeledModel(WheeledModel[HP]):
             accel = [_dot(row, force) for row in accel_rows]
             c, s = cos(yaw), sin(yaw)
             return [vx * c - vy * s, vx * s + vy * c, w, *accel, *wheels]
+        return derivative
+
+    @classmethod
+    def batch_dynamics(cls, models: Sequence[Model[Any]]) -> BatchFunction:
+        robots = cast(Sequence[HolonomicWheeledModel[Any]], models)
+        n = len(robots[0].wheel_labels)
+        # Per-robot constants, a robot a column: J (n, 3, N), Jᵀ (3, n, N), M⁻¹ (3, 3, N).
+        jacobian = np.stack([m.J for m in robots], axis=-1)
+        force_rows = np.ascontiguousarray(jacobian.transpose(1, 0, 2))
+        accel_rows = np.stack([np.array(m._m_inv) for m in robots], axis=-1)
+        beta = np.array([m.params.viscous_friction for m in robots])
+        mass = np.array([m.params.mass for m in robots])
+        dx, dy, dw = np.array([m._body_friction for m in robots]).T
+        torque = cls._batch_torque(models)
+
+        def derivative(x: FloatArray, u: FloatArray) -> FloatArray:
+            yaw, vx, vy, w = x[2], x[3], x[4], x[5]
+            wheels = jacobian[:, 0] * vx + jacobian[:, 1] * vy + jacobian[:, 2] * w
+            net = torque(u[:n], wheels) - beta * wheels
+            force = force_rows[:, 0] * net[0]  # Jᵀ net, summed left to right as _dot
+            for i in range(1, n):
+                force = force + force_rows[:, i] * net[i]
+            force[0] = force[0] + (mass * w * vy - dx * vx)
+            force[1] = force[1] + (-mass * w * vx - dy * vy)
+            force[2] = force[2] - dw * w
+            accel = accel_rows[:, 0] * force[0] + accel_rows[:, 1] * force[1] + \
+                accel_rows[:, 2] * force[2]
+            c, s = np.cos(yaw), np.sin(yaw)
+            return np.concatenate(([vx * c - vy * s, vx * s + vy * c, w], accel, wheels))
         return derivative
 
     def _kinetic_energy(self, xm: Sequence[float]) -> float:
