@@ -113,6 +113,8 @@ class TorqueActuator:
 
     kind = 'torque'
     input_unit = 'N·m'
+    #: Whether a wheel's torque depends on its rate (``wheel_torque_function``'s ``w_i``).
+    torque_depends_on_speed = False
 
     def __init__(self, params: TorqueActuatorParams, labels: Sequence[str]) -> None:
         self.params = params
@@ -175,6 +177,8 @@ class DCMotorActuator:
 
     kind = 'dc_motor'
     input_unit = 'V'
+    #: Whether a wheel's torque depends on its rate (back EMF, gear losses, damping: yes).
+    torque_depends_on_speed = True
 
     def __init__(self, params: DCMotorParams, labels: Sequence[str]) -> None:
         self.params = params

@@ -16,12 +16,10 @@ from typing import Any, Callable, Union
 
 import numpy as np
 
-from .models.base import FloatArray, Model
+from .models.base import FloatArray, ListFunction, ListStep, Model, wrap_angle
 
 METHODS = ('euler', 'rk4')
 InputFunction = Callable[[float, FloatArray], FloatArray]
-ListFunction = Callable[[list[float], list[float]], list[float]]
-ListStep = Callable[[list[float], list[float], float], list[float]]
 
 
 def _euler(f: Callable[[FloatArray, FloatArray], FloatArray], x: FloatArray, u: FloatArray,
@@ -65,29 +63,36 @@ def _terms(template: str, n: int) -> str:
 
 #: The bodies of the unrolled steppers: _euler_list and _rk4_list with one name per state.
 _UNROLLED_BODIES = {
-    'euler': ['{x} = x', '{a} = f(x, u)', 'return [{euler}]'],
+    'euler': ['{x} = x', '{a} = f(x, u)', 'return [{update}]'],
     'rk4': ['half = 0.5 * dt', 'sixth = dt / 6.0', '{x} = x', '{a} = f(x, u)',
             '{b} = f([{stage_a}], u)', '{c} = f([{stage_b}], u)', '{d} = f([{stage_c}], u)',
-            'return [{rk4}]'],
+            'return [{update}]'],
 }
+#: The step of one state in each method (before any wrapping).
+_UPDATES = {'euler': 'x{i} + dt * a{i}',
+            'rk4': 'x{i} + sixth * (a{i} + 2.0 * (b{i} + c{i}) + d{i})'}
 
 
 @functools.lru_cache(maxsize=None)
-def _unrolled_binder(method: str, n: int) -> Callable[[ListFunction], ListStep]:
+def _unrolled_binder(method: str, n: int, wrapped: tuple[int, ...] = ()
+                     ) -> Callable[[ListFunction], ListStep]:
     """
     ``bind(f) -> advance(x, u, dt)``: the list step of ``method`` unrolled for ``n`` states.
 
     The same expressions, state for state and in the same order, as :func:`_euler_list` and
     :func:`_rk4_list` (so the same doubles), without their per-stage loops, which cost
-    CPython more than the arithmetic of a small model.
+    CPython more than the arithmetic of a small model. The states at ``wrapped`` are wrapped
+    to [-π, π) after the step, as :func:`~mr_dynamics.models.wrap_angle` does.
     """
+    updates = [_UPDATES[method].format(i=i) for i in range(n)]
+    for i in wrapped:
+        updates[i] = f'({updates[i]} + pi) % turn - pi'
     fields = {name: _terms(f'{name}{{i}}', n) + ',' for name in 'xabcd'}
     fields.update(stage_a=_terms('x{i} + half * a{i}', n), stage_b=_terms('x{i} + half * b{i}', n),
-                  stage_c=_terms('x{i} + dt * c{i}', n), euler=_terms('x{i} + dt * a{i}', n),
-                  rk4=_terms('x{i} + sixth * (a{i} + 2.0 * (b{i} + c{i}) + d{i})', n))
+                  stage_c=_terms('x{i} + dt * c{i}', n), update=', '.join(updates))
     body = '\n        '.join(line.format(**fields) for line in _UNROLLED_BODIES[method])
     source = f'def bind(f):\n    def advance(x, u, dt):\n        {body}\n    return advance\n'
-    namespace: dict[str, Any] = {}
+    namespace: dict[str, Any] = {'pi': math.pi, 'turn': 2.0 * math.pi}
     exec(compile(source, f'<unrolled {method} for {n} states>', 'exec'), namespace)
     binder: Callable[[ListFunction], ListStep] = namespace['bind']
     return binder
@@ -101,21 +106,33 @@ def stepper(method: str) -> Callable[..., FloatArray]:
         raise ValueError(f'method = {method!r}: unknown; valid: {", ".join(METHODS)}') from None
 
 
-def list_stepper(model: Model[Any], method: str) -> ListStep:
+def list_stepper(model: Model[Any], method: str, wrap: bool = False) -> ListStep:
     """
     Return ``advance(x, u, dt) -> x_next`` for ``model`` on plain lists of floats.
 
-    It goes through the model's own list dynamics where it declares them (``list_dynamics``:
-    :meth:`~mr_dynamics.models.Model.list_derivative`, the same arithmetic as the array path
-    with several times less overhead for small systems), stepped by the method unrolled for
-    the model's state count; else through ``f`` on arrays.
+    ``wrap``: the model's wrapped angles (yaw) are wrapped to [-π, π) after the step, as
+    :func:`simulate` and :class:`~mr_dynamics.simulation.Simulation` do. The step is the
+    model's own fused stepper where it declares one (:meth:`Model.fused_stepper`: the same
+    doubles as the reference loops, in one function); else the method unrolled for the
+    model's state count around its list dynamics where it declares them (``list_dynamics``:
+    :meth:`~mr_dynamics.models.Model.list_derivative`); else ``f`` on arrays.
     """
     stepper(method)  # validates the name
-    if not model.list_dynamics:
-        array_step = _STEPPERS[method]
-        return lambda x, u, dt: array_step(model.f, np.array(x, dtype=float),
-                                           np.array(u, dtype=float), dt).tolist()
-    return _unrolled_binder(method, len(model.state_names))(model.list_derivative())
+    wrapped = model.wrapped_indices if wrap else ()
+    fused = model.fused_stepper(method, wrap)
+    if fused is not None:
+        return fused
+    if model.list_dynamics:
+        return _unrolled_binder(method, len(model.state_names), wrapped)(model.list_derivative())
+    array_step = _STEPPERS[method]
+
+    def advance(x: list[float], u: list[float], dt: float) -> list[float]:
+        y: list[float] = array_step(model.f, np.array(x, dtype=float),
+                                    np.array(u, dtype=float), dt).tolist()
+        for i in wrapped:
+            y[i] = wrap_angle(y[i])
+        return y
+    return advance
 
 
 def model_stepper(model: Model[Any], method: str
@@ -153,26 +170,22 @@ def simulate(model: Model[Any], x0: FloatArray, u: Union[FloatArray, InputFuncti
     n = int(round(t_end / dt))
     if n < 0:
         raise ValueError(f't_end = {t_end!r}: must be >= 0 [s]')
-    advance = list_stepper(model, method)
+    advance = list_stepper(model, method, wrap=True)
     start = np.asarray(x0, dtype=float)
     if start.shape != (len(model.state_names),):
         raise ValueError(f'x0 has shape {start.shape}; {model.kind} has '
                          f'{len(model.state_names)} states {model.state_names}')
     t = np.arange(n + 1, dtype=float) * dt
-    x, wrapped = start.tolist(), model.wrapped_indices
+    x = start.tolist()
     flat = list(x)  # one flat list of floats: no container per step for the collector to scan
-    pi, turn = math.pi, 2.0 * math.pi
+    extend = flat.extend
     if callable(u):
         for k in range(n):
             x = advance(x, np.asarray(u(t[k], np.array(x)), dtype=float).tolist(), dt)
-            for i in wrapped:
-                x[i] = (x[i] + pi) % turn - pi  # wrap_angle, inlined
-            flat.extend(x)
+            extend(x)
     else:
         held = np.asarray(u, dtype=float).tolist()
         for _ in range(n):
             x = advance(x, held, dt)
-            for i in wrapped:
-                x[i] = (x[i] + pi) % turn - pi  # wrap_angle, inlined
-            flat.extend(x)
+            extend(x)
     return t, np.fromiter(flat, float, len(flat)).reshape(n + 1, start.size)

@@ -14,8 +14,6 @@ from __future__ import annotations
 import math
 from typing import Any, Sequence
 
-import numpy as np
-
 from .models.base import FloatArray, Model, wrap_angle
 
 
@@ -31,11 +29,11 @@ class EncoderOdometry:
               pose: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
         """Restart from ``pose`` with the current encoder readings as reference."""
         self.x, self.y, self.yaw = (float(p) for p in pose)
-        self._last = np.array(wheel_positions, dtype=float)
+        self._last = [float(v) for v in wheel_positions]
         self._gyro_yaw = self.yaw  # the gyro reads the true heading at a reset
         self.twist: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
-    def update(self, wheel_positions: FloatArray, dt: float = 0.0,
+    def update(self, wheel_positions: FloatArray | Sequence[float], dt: float = 0.0,
                gyro_yaw: float | None = None) -> None:
         """
         Integrate the motion since the previous readings [rad] taken ``dt`` [s] ago.
@@ -44,7 +42,7 @@ class EncoderOdometry:
         For a model whose encoders do not see yaw (``odometry_yaw_from_gyro``), the heading
         change is that of ``gyro_yaw`` [rad], an integrated gyro's reading.
         """
-        current = np.array(wheel_positions, dtype=float)
+        current = [float(v) for v in wheel_positions]
         dx, dy, dyaw = self.model.odometry_increment(self._last, current)
         self._last = current
         if gyro_yaw is not None:
@@ -52,18 +50,19 @@ class EncoderOdometry:
             self._gyro_yaw = gyro_yaw
         if dt > 0.0:
             self.twist = (dx / dt, dy / dt, dyaw / dt)
+        yaw = self.yaw
         if abs(dyaw) < 1e-9:  # second-order midpoint heading, exact in the limit
-            c, s = math.cos(self.yaw + 0.5 * dyaw), math.sin(self.yaw + 0.5 * dyaw)
+            c, s = math.cos(yaw + 0.5 * dyaw), math.sin(yaw + 0.5 * dyaw)
             self.x += dx * c - dy * s
             self.y += dx * s + dy * c
         else:  # constant body twist over the interval: an exact circular arc
             sin_d, cos_d = math.sin(dyaw), math.cos(dyaw)
             fx = (dx * sin_d + dy * (cos_d - 1.0)) / dyaw
             fy = (dx * (1.0 - cos_d) + dy * sin_d) / dyaw
-            c, s = math.cos(self.yaw), math.sin(self.yaw)
+            c, s = math.cos(yaw), math.sin(yaw)
             self.x += fx * c - fy * s
             self.y += fx * s + fy * c
-        self.yaw = wrap_angle(self.yaw + dyaw)
+        self.yaw = wrap_angle(yaw + dyaw)
 
     def pose(self) -> tuple[float, float, float]:
         """(x [m], y [m], yaw [rad]) in the odom frame."""

@@ -54,6 +54,10 @@ class Sensors:
         self.spec, self.lateral = spec, lateral
         self._encoders = np.array(encoder_joints, dtype=bool)
         self._tick = 2.0 * math.pi / spec.encoder_resolution if spec.encoder_resolution else 0.0
+        #: The joint velocities are the true speeds (no ticks to differentiate, no noise).
+        self.exact_velocities = not (self._tick or spec.joint_velocity_noise)
+        #: The odometry twist is the encoder odometry's own (no noise).
+        self.exact_twist = not any(spec.odometry_twist_noise)
         self.reset()
 
     def reset(self) -> None:
@@ -61,15 +65,16 @@ class Sensors:
         self._rng = np.random.default_rng(self.spec.seed)
         self._previous: tuple[int, FloatArray] | None = None
 
-    def encoder(self, angles: FloatArray) -> FloatArray:
+    def encoder(self, angles: list[float]) -> list[float]:
         """Return the angles [rad] as the encoders count them (whole ticks, toward −∞)."""
         if not self._tick:
-            return np.asarray(angles, dtype=float)
+            return angles
         read = np.array(angles, dtype=float)
         read[self._encoders] = np.floor(read[self._encoders] / self._tick) * self._tick
-        return read
+        counted: list[float] = read.tolist()
+        return counted
 
-    def joint_velocities(self, time_ns: int, read_angles: FloatArray,
+    def joint_velocities(self, time_ns: int, read_angles: Sequence[float],
                          true_speeds: FloatArray) -> FloatArray:
         """
         Wheel velocities [rad/s] as the drivers report them at ``time_ns``.
@@ -81,7 +86,7 @@ class Sensors:
         if self._tick:
             if self._previous is not None and time_ns > self._previous[0]:
                 elapsed = (time_ns - self._previous[0]) * 1e-9
-                derived = (read_angles - self._previous[1]) / elapsed
+                derived = (np.array(read_angles) - self._previous[1]) / elapsed
                 speeds[self._encoders] = derived[self._encoders]
             self._previous = (time_ns, np.array(read_angles, dtype=float))
         sigma = self.spec.joint_velocity_noise

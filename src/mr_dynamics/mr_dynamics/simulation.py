@@ -28,7 +28,6 @@ class CommandError(ValueError):
 
 
 TIMEOUT_BEHAVIORS = ('brake', 'coast')
-PI, TURN = math.pi, 2.0 * math.pi  # [rad]
 
 
 class Simulation:
@@ -69,13 +68,13 @@ class Simulation:
         self.dt = dt
         self.dt_ns = int(round(dt * 1e9))
         self.method = method
-        self._advance = integrators.list_stepper(model, method)
+        self._advance = integrators.list_stepper(model, method, wrap=True)
         self.command_timeout_ns = int(round(command_timeout * 1e9))
         self.timeout_behavior = timeout_behavior
         self.speed_limit = speed_limit
         self.initial_state = model.with_pose(model.default_state(), *initial_pose)
-        self._wrapped = model.wrapped_indices
         self._x_array: FloatArray | None = None
+        self._gyro_index = model.pose_indices[2] if model.odometry_yaw_from_gyro else None
         self.low, self.high = model.input_limits()
         self.zero_input = np.zeros(len(model.input_names))
         self.saturated_count = 0
@@ -153,16 +152,44 @@ class Simulation:
     def _restart_odometry(self, pose: tuple[float, float, float]) -> None:
         """Odometry from ``pose`` with the current readings as reference; sensors restarted."""
         self.sensors.reset()
-        angles = self.sensors.encoder(self.model.wheel_positions(self.x))
+        angles = self._read_angles()
         self.odometry.reset(angles, pose)
         self._read_sensors(angles)
 
-    def _read_sensors(self, angles: FloatArray) -> None:
-        """Take the joint readings and the odometry twist (after an odometry update)."""
-        speeds = self.model.wheel_speeds(self.x, self.applied_input())
-        self.joint_positions = angles
-        self.joint_velocities = self.sensors.joint_velocities(self.time_ns, angles, speeds)
-        self.odometry_twist = self.sensors.odometry_twist(self.odometry.twist)
+    def _read_angles(self) -> list[float]:
+        """Return the joint angles [rad] as the encoders read them now."""
+        state = self._state
+        return self.sensors.encoder([state[i] for i in self.model.wheel_angle_indices])
+
+    def _read_sensors(self, angles: list[float]) -> None:
+        """
+        Take the joint readings and the odometry twist (after an odometry update).
+
+        Exact joint velocities are the model's wheel speeds at this state and input, computed
+        when first read (:attr:`joint_velocities`); sensor noise is drawn now, read or not.
+        """
+        self._reading: tuple[list[float], FloatArray] = (self._state, self.applied_input())
+        self._joint_angles = angles
+        self._joint_speeds: FloatArray | None = None
+        if not self.sensors.exact_velocities:
+            self._joint_speeds = self.sensors.joint_velocities(
+                self.time_ns, angles, self.model.wheel_speeds(self.x, self._reading[1]))
+        twist = self.odometry.twist
+        self.odometry_twist = twist if self.sensors.exact_twist else \
+            self.sensors.odometry_twist(twist)
+
+    @property
+    def joint_positions(self) -> FloatArray:
+        """Joint angles [rad] as read at the last odometry update (whole encoder ticks)."""
+        return np.array(self._joint_angles)
+
+    @property
+    def joint_velocities(self) -> FloatArray:
+        """Joint velocities [rad/s] as the drivers reported them at the last odometry update."""
+        if self._joint_speeds is None:
+            state, u = self._reading
+            self._joint_speeds = self.model.wheel_speeds(np.array(state), u)
+        return self._joint_speeds
 
     def odometry_pose3d(self) -> tuple[tuple[float, float, float],
                                        tuple[float, float, float, float]]:
@@ -189,6 +216,8 @@ class Simulation:
 
     def applied_input(self) -> FloatArray:
         """Return the input the next step applies: the held command, or the watchdog's if stale."""
+        if self.step_count <= self._fresh_until and self.velocity_target is None:
+            return self.command  # the common case: a fresh held command (as in step)
         if self.command_stale:
             if self.timeout_behavior == 'brake' and self.servo.inputs:
                 return self.servo.brake(self.x)
@@ -226,7 +255,8 @@ class Simulation:
         """
         if self.fault:
             return False
-        if self.step_count <= self._fresh_until and self.velocity_target is None:
+        count = self.step_count
+        if count <= self._fresh_until and self.velocity_target is None:
             u = self._command_list  # the common case: a fresh held command (applied_input)
         else:
             u = self.applied_input().tolist()
@@ -235,15 +265,14 @@ class Simulation:
         x = self._advance(self._state, u, self.dt)
         if not math.isfinite(sum(x)):  # any nan or inf makes the sum non-finite
             bad = [n for n, v in zip(self.model.state_names, x) if not math.isfinite(v)]
-            self.fault = (f'state became non-finite at step {self.step_count + 1} '
+            self.fault = (f'state became non-finite at step {count + 1} '
                           f'(t = {self.time_ns / 1e9:.3f} s): {", ".join(bad)}')
             return False
-        for i in self._wrapped:
-            x[i] = (x[i] + PI) % TURN - PI  # wrap_angle, inlined
         self._state, self._x_array = x, None
-        self.step_count += 1
-        if self.step_count % self.odometry_every == 0:
-            self._odometry_update()
+        self.step_count = count = count + 1
+        if count % self.odometry_every:
+            return True  # faults are found at the odometry rate
+        self._odometry_update()
         return not self.fault
 
     def take_state(self, state: list[float], step_count: int) -> None:
@@ -263,16 +292,17 @@ class Simulation:
 
     def _odometry_update(self) -> None:
         """Update the encoder odometry and sensor readings; check the speed bound and faults."""
-        gyro = self.model.pose(self.x)[2] if self.model.odometry_yaw_from_gyro else None
-        angles = self.sensors.encoder(self.model.wheel_positions(self.x))
+        gyro = None if self._gyro_index is None else self._state[self._gyro_index]
+        angles = self._read_angles()
         self.odometry.update(angles, self.odometry_every * self.dt, gyro)
         self._read_sensors(angles)
-        self._check_speed()
-        self.fault = self.fault or self.model.fault(self.x)
+        if self.speed_limit < math.inf:
+            self._check_speed()
+        self.fault = self.fault or self.model.fault(self._state)
 
     def _check_speed(self) -> None:
         """Fault when a twist component exceeds ``speed_limit`` (a diverging integration)."""
-        twist = self.model.body_twist(self.x, self.applied_input())
+        twist = self.model.body_twist(self.x, self._reading[1])
         if max(abs(v) for v in twist) > self.speed_limit:
             self.fault = (f'body twist {[round(v, 3) for v in twist]} beyond the physical '
                           f'bound {self.speed_limit:g} at t = {self.time_ns / 1e9:.3f} s '

@@ -52,6 +52,8 @@ def yaw_quaternion(yaw: float) -> tuple[float, float, float, float]:
 Twist = tuple[float, float, float]
 #: ``f(x, u) -> dx/dt`` on plain lists of floats.
 ListFunction = Callable[[list[float], list[float]], list[float]]
+#: ``advance(x, u, dt) -> x_next``: one integration step on plain lists of floats.
+ListStep = Callable[[list[float], list[float], float], list[float]]
 #: ``f(X, U) -> dX/dt`` for N robots: states (n_states, N) and inputs (n_inputs, N), a robot a
 #: column, each row a state or input of every robot.
 BatchFunction = Callable[[FloatArray, FloatArray], FloatArray]
@@ -79,6 +81,46 @@ def libm_map(function: Callable[..., float], *arrays: FloatArray) -> FloatArray:
     return np.fromiter(map(function, *(a.tolist() for a in arrays)), float, arrays[0].size)
 
 
+def fused_rk4(states: Sequence[str], rates: Sequence[str], feedback: Sequence[int],
+              stage: Sequence[str], constants: dict[str, Any], wrapped: Sequence[int] = (),
+              prelude: Sequence[str] = ()) -> ListStep:
+    """
+    Build ``advance(x, u, dt)``: one RK4 step written out from the source of one stage.
+
+    State ``i`` is called ``states[i]``; in stage ``k`` (1 to 4) its value is
+    ``states[i] + str(k)`` and its rate the expression ``rates[i]``. ``stage`` is the code
+    of a stage (``{k}`` for its number) that computes the rates from the values of the
+    ``feedback`` states (the only ones the stages need); ``prelude`` runs once, after ``u``
+    and ``dt``, for what depends on the input alone; ``constants`` are the names both read.
+    The stages and the update are the expressions of the integrators' reference RK4 state
+    for state (the same doubles as it gives over the same rates); the states at ``wrapped``
+    are wrapped to [-π, π) after the step.
+    """
+    def rate(i: int, k: int) -> str:
+        return '(' + rates[i].format(k=k) + ')'
+    lines = ['half = 0.5 * dt', 'sixth = dt / 6.0',
+             ', '.join(f'{name}1' for name in states) + ', = x', *prelude]
+    for k, weight in ((1, 'half'), (2, 'half'), (3, 'dt'), (4, '')):
+        lines += [line.format(k=k) for line in stage]
+        lines += [f'{states[i]}{k + 1} = {states[i]}1 + {weight} * {rate(i, k)}'
+                  for i in feedback if weight]
+    updates = [f'{name}1 + sixth * ({rate(i, 1)} + 2.0 * ({rate(i, 2)} + {rate(i, 3)}) '
+               f'+ {rate(i, 4)})' for i, name in enumerate(states)]
+    for i in wrapped:
+        updates[i] = f'({updates[i]} + pi) % turn - pi'
+    body = '\n    '.join(lines + ['return [' + ', '.join(updates) + ']'])
+    namespace: dict[str, Any] = {'pi': math.pi, 'turn': 2.0 * math.pi, **constants}
+    exec(_compiled(f'def advance(x, u, dt):\n    {body}\n'), namespace)
+    advance: ListStep = namespace['advance']
+    return advance
+
+
+@functools.lru_cache(maxsize=None)
+def _compiled(source: str) -> Any:
+    """Return the code object of ``source`` (a fused stepper's), compiled once."""
+    return compile(source, '<fused rk4>', 'exec')
+
+
 class Model(Generic[P]):
     """
     Base of every model: the public API of ``mr_dynamics.models``.
@@ -97,6 +139,9 @@ class Model(Generic[P]):
     twist_indices: ClassVar[tuple[int | None, int | None, int | None]] = (None, None, None)
     #: Default joint names of the wheels, in the order of wheel_speeds().
     wheel_joint_names: ClassVar[tuple[str, ...]] = ()
+    #: Indices among the states of the joint angles, in the order of ``wheel_joint_names``:
+    #: :meth:`wheel_positions` reads these states.
+    wheel_angle_indices: ClassVar[tuple[int, ...]] = ()
     #: The body twist is the input (no velocity states): body_twist and friends need ``u``.
     kinematic: ClassVar[bool] = False
     #: Index of the steering command among the inputs (None: no steering).
@@ -183,6 +228,17 @@ class Model(Generic[P]):
         """
         return self.f_list
 
+    def fused_stepper(self, method: str, wrap: bool) -> ListStep | None:
+        """
+        Return the kind's own ``advance(x, u, dt)`` for ``method``, or None (the default).
+
+        A fused stepper is one function for the whole step (no call per stage), with the
+        same doubles as the integrators' reference loop of ``method`` over :meth:`f_list`;
+        ``wrap``: the wrapped angles wrapped after the step (see
+        :func:`mr_dynamics.integrators.list_stepper`, which uses it).
+        """
+        return None
+
     def default_state(self) -> FloatArray:
         """Return the rest state at the origin."""
         return np.zeros(len(self.state_names))
@@ -205,7 +261,7 @@ class Model(Generic[P]):
         n = len(self.input_names)
         return np.full(n, -math.inf), np.full(n, math.inf)
 
-    def fault(self, x: FloatArray) -> str:
+    def fault(self, x: FloatArray | Sequence[float]) -> str:
         """
         Say why the model cannot go on from state ``x`` (e.g. 'fallen: ...'); '' while it can.
 
@@ -306,21 +362,21 @@ class Model(Generic[P]):
 
     def wheel_positions(self, x: FloatArray) -> FloatArray:
         """Unwrapped wheel angles [rad], in the order of ``wheel_joint_names``."""
-        return np.zeros(0)
+        return np.asarray(x, dtype=float)[list(self.wheel_angle_indices)]
 
     def wheel_torques(self, x: FloatArray, u: FloatArray) -> FloatArray:
         """Torque applied at each wheel axle [N·m] for state ``x`` and input ``u``."""
         return np.zeros(0)
 
-    def odometry_increment(self, previous: FloatArray, current: FloatArray
-                           ) -> tuple[float, float, float]:
+    def odometry_increment(self, previous: FloatArray | Sequence[float],
+                           current: FloatArray | Sequence[float]) -> tuple[float, float, float]:
         """
         Body-frame motion (dx [m], dy [m], dyaw [rad]) an encoder model infers from two readings.
 
         The readings are of :meth:`wheel_positions`; by default forward kinematics of the
         increments.
         """
-        return self.forward_kinematics(np.asarray(current) - np.asarray(previous))
+        return self.forward_kinematics([c - p for c, p in zip(current, previous)])
 
     def forward_kinematics(self, wheel_speeds: FloatArray | Sequence[float]
                            ) -> tuple[float, float, float]:
@@ -412,7 +468,6 @@ class WheeledModel(Model[AP]):
     list_dynamics: ClassVar[bool] = True
     mech_state_names: ClassVar[tuple[str, ...]]
     wheel_labels: ClassVar[tuple[str, ...]]
-    wheel_angle_indices: ClassVar[tuple[int, ...]]
     mech_velocity_indices: ClassVar[tuple[int, ...]]
 
     def __init__(self, params: AP) -> None:
@@ -512,9 +567,6 @@ class WheeledModel(Model[AP]):
 
     def wheel_speeds(self, x: FloatArray, u: FloatArray | None = None) -> FloatArray:
         return np.array(self._wheel_speeds(self._split(x)[0]))
-
-    def wheel_positions(self, x: FloatArray) -> FloatArray:
-        return np.asarray(x, dtype=float)[list(self.wheel_angle_indices)]
 
     def wheel_torques(self, x: FloatArray, u: FloatArray) -> FloatArray:
         xm, xa = self._split(x)

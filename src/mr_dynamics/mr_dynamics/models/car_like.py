@@ -78,12 +78,6 @@ class CarLikeParams(ActuatedParams):
                              f'blend_speed_high = {self.blend_speed_high!r} [m/s]')
 
 
-def smoothstep(s: float) -> float:
-    """0 below 0, 1 above 1, 3s² - 2s³ between."""
-    s = min(max(s, 0.0), 1.0)
-    return s * s * (3.0 - 2.0 * s)
-
-
 @register
 class CarLike(WheeledModel[CarLikeParams]):
     """Rear-drive, front-steer bicycle with lateral tyre forces and a steering servo."""
@@ -162,48 +156,58 @@ class CarLike(WheeledModel[CarLikeParams]):
                 min(max(p.rear_cornering_stiffness * alpha_r, -lim_r), lim_r))
 
     def _dynamics(self, torque: WheelTorque) -> ListFunction:
+        """
+        Build the derivative: the dynamic bicycle (4b) blended into the kinematic one (4a).
+
+        The blend is smoothstep((|vx| - blend_speed_low) / (high - low)); the steering rate
+        and tyre forces are those of :meth:`_steering_rate` and :meth:`lateral_forces`,
+        written out with the constants bound (the integrators' hot path).
+        """
         p = self.params
         r, rolling, smoothing = p.wheel_radius, self._rolling, p.friction_smoothing
         low, span = p.blend_speed_low, p.blend_speed_high - p.blend_speed_low
-        steering_rate, dynamic, kinematic = self._steering_rate, self._dynamic, self._kinematic
-        cos, sin, tanh = math.cos, math.sin, math.tanh
-        zero = (0.0, 0.0, 0.0)
+        gain, steer_max, lag = p.steering_gain, p.max_steering_angle, p.steering_time_constant
+        big_l, b, d, m, iz = p.wheelbase, p.cog_offset, self.rear_offset, p.mass, p.inertia
+        m_eff, ratio = self.effective_mass, self.inertia_about_axle / p.wheelbase ** 2
+        c_f, c_r = p.front_cornering_stiffness, p.rear_cornering_stiffness
+        lim_f, lim_r = p.friction_coefficient * self.front_load, \
+            p.friction_coefficient * self.rear_load
+        cos, sin, tan, tanh, atan2 = math.cos, math.sin, math.tan, math.tanh, math.atan2
 
         def derivative(x: list[float], u: list[float]) -> list[float]:
             yaw, vx, vy, w, steer = x[2], x[3], x[4], x[5], x[6]
-            steer_rate = steering_rate(steer, u[1])
+            target = gain * u[1]
+            target = steer_max if target > steer_max else -steer_max if target < -steer_max \
+                else target
+            steer_rate = (target - steer) / lag
             drive = torque(u[0], vx / r) / r - rolling * tanh(vx / smoothing)
-            blend = smoothstep((abs(vx) - low) / span)
-            dyn = dynamic(vx, vy, w, steer, drive, x) if blend > 0.0 else zero
-            kin = kinematic(vx, vy, w, steer, steer_rate, drive) if blend < 1.0 else zero
+            g = (abs(vx) - low) / span
+            g = 1.0 if g > 1.0 else 0.0 if g < 0.0 else g
+            blend = g * g * (3.0 - 2.0 * g)
+            vx_dyn = vy_dyn = w_dyn = vx_kin = vy_kin = w_kin = 0.0
+            if blend > 0.0:  # the dynamic bicycle
+                front_lateral = vy + big_l * w
+                c, s = cos(steer), sin(steer)
+                alpha_f = -atan2(-vx * s + front_lateral * c, abs(vx * c + front_lateral * s))
+                fyf, fyr = c_f * alpha_f, c_r * -atan2(vy, abs(vx))
+                fyf = lim_f if fyf > lim_f else -lim_f if fyf < -lim_f else fyf
+                fyr = lim_r if fyr > lim_r else -lim_r if fyr < -lim_r else fyr
+                vx_dyn = (drive - fyf * sin(steer) + m * (vy + b * w) * w) / m_eff
+                w_dyn = (d * fyf * cos(steer) - b * fyr) / iz
+                vy_dyn = ((fyr + fyf * cos(steer)) / m - vx * w) - b * w_dyn
+            if blend < 1.0:  # the kinematic bicycle, vy and ω relaxed to it
+                tan_s, cos2 = tan(steer), cos(steer) ** 2
+                vx_kin = (drive * cos2 - ratio * vx * steer_rate * tan_s) / \
+                    (m_eff * cos2 + ratio * (1.0 - cos2))
+                vy_kin = -vy / RELAXATION
+                w_kin = (vx_kin * tan_s + vx * steer_rate / cos2) / big_l + \
+                    (vx * tan_s / big_l - w) / RELAXATION
             rest = 1.0 - blend
             c, s = cos(yaw), sin(yaw)
-            return [vx * c - vy * s, vx * s + vy * c, w, blend * dyn[0] + rest * kin[0],
-                    blend * dyn[1] + rest * kin[1], blend * dyn[2] + rest * kin[2], steer_rate,
+            return [vx * c - vy * s, vx * s + vy * c, w, blend * vx_dyn + rest * vx_kin,
+                    blend * vy_dyn + rest * vy_kin, blend * w_dyn + rest * w_kin, steer_rate,
                     vx / r]
         return derivative
-
-    def _dynamic(self, vx: float, vy: float, w: float, steer: float, drive: float,
-                 xm: Sequence[float]) -> tuple[float, float, float]:
-        p = self.params
-        fyf, fyr = self.lateral_forces(xm)
-        b = p.cog_offset
-        vy_g = vy + b * w
-        vx_dot = (drive - fyf * math.sin(steer) + p.mass * vy_g * w) / self.effective_mass
-        w_dot = (self.rear_offset * fyf * math.cos(steer) - b * fyr) / p.inertia
-        vyg_dot = (fyr + fyf * math.cos(steer)) / p.mass - vx * w
-        return vx_dot, vyg_dot - b * w_dot, w_dot
-
-    def _kinematic(self, vx: float, vy: float, w: float, steer: float, steer_rate: float,
-                   drive: float) -> tuple[float, float, float]:
-        p = self.params
-        ratio = self.inertia_about_axle / p.wheelbase ** 2
-        tan_s, cos2 = math.tan(steer), math.cos(steer) ** 2
-        delta = self.effective_mass * cos2 + ratio * (1.0 - cos2)
-        vx_dot = (drive * cos2 - ratio * vx * steer_rate * tan_s) / delta
-        w_dot = (vx_dot * tan_s + vx * steer_rate / cos2) / p.wheelbase + \
-            (vx * tan_s / p.wheelbase - w) / RELAXATION
-        return vx_dot, -vy / RELAXATION, w_dot
 
     def _kinetic_energy(self, xm: Sequence[float]) -> float:
         p = self.params
@@ -229,8 +233,8 @@ class CarLike(WheeledModel[CarLikeParams]):
         """
         return float(wheel_speeds[0]) * self.params.wheel_radius, 0.0, 0.0
 
-    def odometry_increment(self, previous: FloatArray, current: FloatArray
-                           ) -> tuple[float, float, float]:
+    def odometry_increment(self, previous: FloatArray | Sequence[float],
+                           current: FloatArray | Sequence[float]) -> tuple[float, float, float]:
         """Ackermann odometry: distance from the rear wheel, heading change ds tan ψ / L."""
         ds = (float(current[0]) - float(previous[0])) * self.params.wheel_radius
         steer = 0.5 * (float(current[1]) + float(previous[1]))

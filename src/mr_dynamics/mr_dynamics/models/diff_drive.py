@@ -31,8 +31,8 @@ import numpy as np
 
 from ._common import (ActuatedParams, wheel_inertia_field, wheel_radius_field,
                       wheel_separation_field)
-from .base import (BatchFunction, DifferentialWheels, FloatArray, libm_tanh, ListFunction, Model,
-                   register, WheeledModel)
+from .base import (BatchFunction, DifferentialWheels, FloatArray, fused_rk4, libm_tanh,
+                   ListFunction, ListStep, Model, register, WheeledModel)
 from ..actuators import WheelTorque
 from ..friction import GRAVITY, smooth_sign
 from ..params import param
@@ -112,6 +112,38 @@ class DiffDrive(DifferentialWheels, WheeledModel[DiffDriveParams]):
             w_dot = (a * (net_r - net_l) / r - mb * v * w) / inertia
             return [v * cos(yaw), v * sin(yaw), w, v_dot, w_dot, w_l, w_r]
         return derivative
+
+    def fused_stepper(self, method: str, wrap: bool) -> ListStep | None:
+        """
+        RK4 written out (no actuator states): :meth:`_dynamics`' arithmetic in each stage.
+
+        Only yaw, v and ω feed back; a torque that does not depend on the wheel's rate (a
+        torque source) is saturated once per step.
+        """
+        torque = self.actuator.wheel_torque_function()
+        if method != 'rk4' or torque is None:
+            return None
+        p = self.params
+        per_stage = self.actuator.torque_depends_on_speed
+        drive_l, drive_r = ('torque(u_l, wl{k})', 'torque(u_r, wr{k})') if per_stage else \
+            ('u_l', 'u_r')
+        stage = ['wl{k}, wr{k} = (v{k} - a * w{k}) / r, (v{k} + a * w{k}) / r',
+                 f'nl, nr = {drive_l} - beta * wl{{k}}, {drive_r} - beta * wr{{k}}']
+        if self._breakaway:
+            stage.append('nl, nr = nl - stick * tanh(wl{k} / eps), nr - stick * tanh(wr{k} / eps)')
+        stage += ['vd{k} = ((nl + nr) / r + mb * w{k} * w{k}) / mass',
+                  'wd{k} = (a * (nr - nl) / r - mb * v{k} * w{k}) / inertia']
+        return fused_rk4(
+            ('px', 'py', 'yaw', 'v', 'w', 'left', 'right'),
+            ('v{k} * cos(yaw{k})', 'v{k} * sin(yaw{k})', 'w{k}', 'vd{k}', 'wd{k}', 'wl{k}',
+             'wr{k}'), (2, 3, 4), stage,
+            {'a': self.half_track, 'r': p.wheel_radius, 'mb': self.mass_offset,
+             'mass': self.effective_mass, 'inertia': self.effective_inertia,
+             'beta': p.viscous_friction, 'stick': self._breakaway, 'eps': p.friction_smoothing,
+             'torque': torque, 'cos': math.cos, 'sin': math.sin, 'tanh': math.tanh},
+            self.wrapped_indices if wrap else (),
+            ['u_l, u_r = u[0], u[1]' if per_stage else
+             'u_l, u_r = torque(u[0], 0.0), torque(u[1], 0.0)'])
 
     @classmethod
     def batch_dynamics(cls, models: Sequence[Model[Any]]) -> BatchFunction:

@@ -25,8 +25,8 @@ from typing import Any, cast, Sequence, TYPE_CHECKING
 import numpy as np
 
 from ._common import wheel_radius_field, wheel_separation_field
-from .base import (BatchFunction, DifferentialWheels, FloatArray, ListFunction, Model, register,
-                   Twist)
+from .base import (BatchFunction, DifferentialWheels, FloatArray, fused_rk4, ListFunction,
+                   ListStep, Model, register, Twist)
 from ..params import param, ParamsBase
 
 if TYPE_CHECKING:
@@ -68,6 +68,7 @@ class FirstOrder(DifferentialWheels, Model[FirstOrderParams]):
     input_names = ('linear_command', 'angular_command')
     input_units = ('command units', 'command units')
     wheel_joint_names = ('left_wheel_joint', 'right_wheel_joint')
+    wheel_angle_indices = (5, 6)
     twist_indices = (3, None, 4)
     list_dynamics = True
     vectorised_dynamics = True
@@ -105,6 +106,26 @@ class FirstOrder(DifferentialWheels, Model[FirstOrderParams]):
     @functools.cached_property
     def _derivative(self) -> ListFunction:
         return self._dynamics(saturate=True)
+
+    def fused_stepper(self, method: str, wrap: bool) -> ListStep | None:
+        """RK4 written out: the derivative's arithmetic in each stage, for yaw, v and ω."""
+        if method != 'rk4':
+            return None
+        p = self.params
+        return fused_rk4(
+            ('px', 'py', 'yaw', 'v', 'w', 'left', 'right'),
+            ('v{k} * cos(yaw{k})', 'v{k} * sin(yaw{k})', 'w{k}', 'vd{k}', 'wd{k}',
+             '(v{k} - a * w{k}) / r', '(v{k} + a * w{k}) / r'), (2, 3, 4),
+            ['vd{k}, wd{k} = (drive_v - v{k}) / tau_v, (drive_w - w{k}) / tau_w'],
+            {'a': self.half_track, 'r': p.wheel_radius, 'k_v': p.linear_gain,
+             'tau_v': p.linear_time_constant, 'k_w': p.angular_gain,
+             'tau_w': p.angular_time_constant, 'vmax': p.linear_command_limit,
+             'wmax': p.angular_command_limit, 'cos': math.cos, 'sin': math.sin},
+            self.wrapped_indices if wrap else (),
+            ['u_v, u_w = u[0], u[1]',
+             'u_v = vmax if u_v > vmax else -vmax if u_v < -vmax else u_v',
+             'u_w = wmax if u_w > wmax else -wmax if u_w < -wmax else u_w',
+             'drive_v, drive_w = k_v * u_v, k_w * u_w'])
 
     @classmethod
     def batch_dynamics(cls, models: Sequence[Model[Any]]) -> BatchFunction:
@@ -151,9 +172,6 @@ class FirstOrder(DifferentialWheels, Model[FirstOrderParams]):
         r, a = self.params.wheel_radius, self.half_track
         v, w = float(x[3]), float(x[4])
         return np.array([(v - a * w) / r, (v + a * w) / r])
-
-    def wheel_positions(self, x: FloatArray) -> FloatArray:
-        return np.asarray(x[5:7], dtype=float)
 
     def kinetic_energy(self, x: FloatArray, u: FloatArray | None = None) -> float:
         v, w = float(x[3]), float(x[4])

@@ -139,6 +139,7 @@ class OneWheel(Model[OneWheelParams]):
     input_names = ('drive_torque', 'reaction_torque')
     input_units = ('N·m', 'N·m')
     wheel_joint_names = ('wheel_joint', 'reaction_wheel_joint')
+    wheel_angle_indices = (SPIN, ROTOR)  # (disk angle ψ, rotor angle β) [rad], unwrapped
     planar = False
     balancing = True
     list_dynamics = True
@@ -187,10 +188,25 @@ class OneWheel(Model[OneWheelParams]):
 
     @functools.cached_property
     def _derivative(self) -> ListFunction:
-        """Build the derivative as a closure over the constants (see the module docstring)."""
-        (drive_max, reaction_max), constants = self._limits, self._constants
-        radius, rolling = self.params.wheel_radius, self.rolling_torque
-        accelerations, sin, cos = equations.accelerations, math.sin, math.cos
+        """
+        Build the derivative as a closure over the constants (see the module docstring).
+
+        Kane's equations as the module docstring writes them, with their coefficients
+        combined once: the generated ``one_wheel_equations.accelerations`` to rounding
+        (tests hold them to it), in fewer operations.
+        """
+        p = self.params
+        (drive_max, reaction_max), radius = self._limits, p.wheel_radius
+        rolling, smoothing = self._rolling_torque, p.friction_smoothing
+        i_d, j_d, j_w = p.wheel_diametral_inertia, p.wheel_axial_inertia, p.rotor_inertia
+        i_cy, i_w = p.carrier_pitch_inertia, p.rotor_transverse_inertia
+        mr2 = self.total_mass * radius ** 2  # m_t R²
+        roll_inertia = i_d + p.carrier_roll_inertia + mr2  # A1
+        spin_inertia = j_d + mr2  # J_D + m_t R²
+        yaw_spin = i_d + p.carrier_yaw_inertia - i_cy  # I_D + I_cz - I_cy
+        upright_yaw, tilt_yaw = i_d + p.carrier_yaw_inertia + i_w, i_cy + i_w  # A3 = a + b tan²
+        weight = self.weight_moment
+        sin, cos, tanh = math.sin, math.cos, math.tanh
 
         def derivative(x: list[float], u: list[float]) -> list[float]:
             yaw, lean, yaw_rate, lean_rate, spin_rate, rotor_rate = x[2], x[3], *x[6:10]
@@ -200,18 +216,24 @@ class OneWheel(Model[OneWheelParams]):
             reaction = reaction_max if reaction > reaction_max else -reaction_max \
                 if reaction < -reaction_max else reaction
             sin_lean, cos_lean = sin(lean), cos(lean)
-            u3 = yaw_rate * cos_lean
-            u1_dot, u2_dot, u3_dot, u4_dot = accelerations(
-                lean, lean_rate, spin_rate + yaw_rate * sin_lean, u3, rotor_rate, drive,
-                reaction, rolling(spin_rate), constants)
-            yaw_accel = (u3_dot + u3 * sin_lean * lean_rate / cos_lean) / cos_lean
+            tan_lean = sin_lean / cos_lean
+            u2, u3 = spin_rate + yaw_rate * sin_lean, yaw_rate * cos_lean
+            u13 = lean_rate * u3
+            resisting = rolling * tanh(spin_rate / smoothing) if rolling else 0.0
+            lean_accel = (weight * sin_lean + spin_inertia * u2 * u3
+                          - yaw_spin * tan_lean * u3 * u3 - reaction) / roll_inertia
+            u2_dot = (drive - mr2 * u13 - resisting * cos_lean) / spin_inertia
+            u3_dot = (yaw_spin * tan_lean * u13 - tilt_yaw * u13 * tan_lean / (cos_lean * cos_lean)
+                      - j_d * u2 * lean_rate - tan_lean * drive + resisting * sin_lean) / \
+                (upright_yaw + tilt_yaw * tan_lean * tan_lean)
+            yaw_accel = (u3_dot + u3 * tan_lean * lean_rate) / cos_lean
             spin_accel = u2_dot - yaw_accel * sin_lean - yaw_rate * cos_lean * lean_rate
             speed = radius * spin_rate
             return [speed * cos(yaw), speed * sin(yaw), yaw_rate, lean_rate, spin_rate,
-                    rotor_rate, yaw_accel, u1_dot, spin_accel, u4_dot]
+                    rotor_rate, yaw_accel, lean_accel, spin_accel, reaction / j_w - lean_accel]
         return derivative
 
-    def fault(self, x: FloatArray) -> str:
+    def fault(self, x: FloatArray | Sequence[float]) -> str:
         lean = float(x[LEAN])
         if abs(lean) >= FALLEN_LEAN:
             return (f'fallen: lean = {math.degrees(lean):.1f}° is beyond ±80° (the one-wheel '
@@ -314,10 +336,6 @@ class OneWheel(Model[OneWheelParams]):
     def wheel_speeds(self, x: FloatArray, u: FloatArray | None = None) -> FloatArray:
         """(disk spin rate ψ̇, rotor rate β̇ relative to the carrier) [rad/s]."""
         return np.array([float(x[SPIN_RATE]), float(x[ROTOR_RATE])])
-
-    def wheel_positions(self, x: FloatArray) -> FloatArray:
-        """(disk angle ψ, rotor angle β) [rad], unwrapped."""
-        return np.array([float(x[SPIN]), float(x[ROTOR])])
 
     def wheel_torques(self, x: FloatArray, u: FloatArray) -> FloatArray:
         """(drive torque T_d, reaction torque T_w) [N·m], saturated."""

@@ -23,8 +23,8 @@ from typing import Any, cast, Sequence
 import numpy as np
 
 from ._common import wheel_radius_field, wheel_separation_field
-from .base import (BatchFunction, DifferentialWheels, FloatArray, ListFunction, Model, register,
-                   Twist)
+from .base import (BatchFunction, DifferentialWheels, FloatArray, ListFunction, ListStep, Model,
+                   register, Twist)
 from ..params import param, ParamsBase
 
 
@@ -64,6 +64,7 @@ class Unicycle(DifferentialWheels, Model[UnicycleParams]):
     input_names = ('v', 'omega')
     input_units = ('m/s', 'rad/s')
     wheel_joint_names = ('left_wheel_joint', 'right_wheel_joint')
+    wheel_angle_indices = (3, 4)
     kinematic = True
     list_dynamics = True
     vectorised_dynamics = True
@@ -104,6 +105,48 @@ class Unicycle(DifferentialWheels, Model[UnicycleParams]):
             return [v * cos(yaw), v * sin(yaw), w, (v - a * w) / r, (v + a * w) / r]
         return derivative
 
+    def fused_stepper(self, method: str, wrap: bool) -> ListStep | None:
+        """
+        RK4 in one function: the stages' arithmetic of the reference loop, state for state.
+
+        All but the x and y rates depend on the input alone (the yaw and wheel-angle steps,
+        the stages' yaw offsets): they are computed for the input last seen and reused while
+        the same input objects come back, as a held command's do. Identity, not equality, so
+        that a reused value is exactly that input's.
+        """
+        if method != 'rk4':
+            return None
+        r, a = self.params.wheel_radius, self.half_track
+        vmax, wmax = self.params.max_linear_velocity, self.params.max_angular_velocity
+        cos, sin, pi, turn = math.cos, math.sin, math.pi, 2.0 * math.pi
+
+        def input_terms(u_v: float, u_w: float, dt: float) -> tuple[float, ...]:
+            v = vmax if u_v > vmax else -vmax if u_v < -vmax else u_v
+            w = wmax if u_w > wmax else -wmax if u_w < -wmax else u_w
+            w_l, w_r = (v - a * w) / r, (v + a * w) / r
+            sixth = dt / 6.0
+            return (u_v, u_w, dt, v, 0.5 * dt * w, dt * w, sixth,
+                    sixth * (w + 2.0 * (w + w) + w),
+                    sixth * (w_l + 2.0 * (w_l + w_l) + w_l),
+                    sixth * (w_r + 2.0 * (w_r + w_r) + w_r))
+        held = input_terms(0.0, 0.0, 0.0)  # one tuple, replaced whole: consistent
+
+        def advance(x: list[float], u: list[float], dt: float) -> list[float]:
+            nonlocal held
+            terms = held
+            if u[0] is not terms[0] or u[1] is not terms[1] or dt is not terms[2]:
+                terms = held = input_terms(u[0], u[1], dt)
+            _, _, _, v, half_turn, full_turn, sixth, d_yaw, d_left, d_right = terms
+            px, py, yaw, left, right = x
+            mid, end, yaw_next = yaw + half_turn, yaw + full_turn, yaw + d_yaw
+            return [px + sixth * (v * cos(yaw) + 2.0 * (v * cos(mid) + v * cos(mid))
+                                  + v * cos(end)),
+                    py + sixth * (v * sin(yaw) + 2.0 * (v * sin(mid) + v * sin(mid))
+                                  + v * sin(end)),
+                    (yaw_next + pi) % turn - pi if wrap else yaw_next,
+                    left + d_left, right + d_right]
+        return advance
+
     @classmethod
     def batch_dynamics(cls, models: Sequence[Model[Any]]) -> BatchFunction:
         robots = cast(Sequence[Unicycle], models)
@@ -127,9 +170,6 @@ class Unicycle(DifferentialWheels, Model[UnicycleParams]):
         v, w = self._saturated(_need_input(u, 'wheel_speeds'))
         r, a = self.params.wheel_radius, self.half_track
         return np.array([(v - a * w) / r, (v + a * w) / r])
-
-    def wheel_positions(self, x: FloatArray) -> FloatArray:
-        return np.asarray(x[3:5], dtype=float)
 
     def kinetic_energy(self, x: FloatArray, u: FloatArray | None = None) -> float:
         v, w = self._saturated(_need_input(u, 'kinetic_energy'))
