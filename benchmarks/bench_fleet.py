@@ -5,11 +5,14 @@
 
 For each N: a grid fleet (``tools.fleet_grid``) runs with the cmd_vel bridge for every robot
 (``-p cmd_vel_bridge:=true``) and odometry, TF and joint states at 50 Hz per robot. A listener
-process subscribes (raw bytes, no decoding) to every robot's odom and joint_states, so they
+process subscribes (raw bytes, no decoding, best effort: a reader that falls behind must not
+hold the simulator's reliable writers back) to every robot's odom and joint_states, so they
 are really sent; this process drives every robot by cmd_vel (0.3 m/s, 0.2 rad/s, re-sent each
 second; cmd_vel_timeout 2 s) and reads the simulator's diagnostics. Figures: in real time, the
 real-time factor reached, step overruns and the simulator process's CPU (% of one core); in
-fast mode, the speed (sim seconds per wall second). Medians over --repeats runs.
+fast mode, the speed (sim seconds per wall second). Each N runs twice: with the listener, and
+without it (TF only, one message for the fleet: on 2 cores the listener itself takes most of
+the other core). Medians over --repeats runs.
 
     scripts/bench.sh benchmarks/bench_fleet.py --sizes 1,10,100,300,1000 --duration 10
 """
@@ -36,12 +39,14 @@ from mr_dynamics import fleet
 LISTENER = '''
 import sys, rclpy
 from nav_msgs.msg import Odometry
+from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 rclpy.init()
 node = rclpy.create_node('bench_fleet_listener')
 for k in range(1, int(sys.argv[1]) + 1):
     for kind, topic in ((Odometry, 'odom'), (JointState, 'joint_states')):
-        node.create_subscription(kind, f'/robot{k}/{topic}', lambda m: None, 10, raw=True)
+        node.create_subscription(kind, f'/robot{k}/{topic}', lambda m: None,
+                                 qos_profile_sensor_data, raw=True)
 try:
     rclpy.spin(node)
 except KeyboardInterrupt:
@@ -49,23 +54,25 @@ except KeyboardInterrupt:
 '''
 
 
-def start(count: int, mode: str, directory: str) -> list[subprocess.Popen]:
+def start(count: int, mode: str, directory: str, listen: bool) -> list[subprocess.Popen]:
     path = os.path.join(directory, f'fleet_{count}.yaml')
     with open(path, 'w', encoding='utf-8') as stream:
         yaml.safe_dump(fleet.grid(count, ROBOT, spacing=2.0), stream)
     exe = os.path.join(get_package_prefix('mr_dynamics'), 'lib', 'mr_dynamics', 'simulator')
+    log = open(os.path.join(directory, 'simulator.log'), 'w')
     sim = subprocess.Popen([exe, '--ros-args', '-p', f'fleet_file:={path}', '-p', f'mode:={mode}',
                             '-p', 'cmd_vel_bridge:=true', '-p', 'publish_rate:=50.0',
-                            '-p', 'cmd_vel_timeout:=2.0'],
-                           stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+                            '-p', 'cmd_vel_timeout:=2.0'], stdout=log, stderr=subprocess.STDOUT)
+    if not listen:
+        return [sim]
     listener = subprocess.Popen([sys.executable, '-c', LISTENER, str(count)],
                                 stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
     return [sim, listener]
 
 
 def run_once(node, count: int, mode: str, duration: float, warmup: float,
-             directory: str) -> dict[str, float]:
-    procs = start(count, mode, directory)
+             directory: str, listen: bool = True) -> dict[str, float]:
+    procs = start(count, mode, directory, listen)
     counters: dict[str, str] = {}
 
     def on_diag(msg: DiagnosticArray) -> None:
@@ -82,6 +89,9 @@ def run_once(node, count: int, mode: str, duration: float, warmup: float,
     def spin_for(seconds: float) -> None:
         end = time.monotonic() + seconds
         while time.monotonic() < end or not counters:
+            if procs[0].poll() is not None:
+                with open(os.path.join(directory, 'simulator.log')) as stream:
+                    raise RuntimeError(f'the simulator exited: {stream.read()[-2000:]}')
             if time.monotonic() - last_sent[0] >= 1.0:
                 for pub in pubs:
                     pub.publish(twist)
@@ -91,7 +101,7 @@ def run_once(node, count: int, mode: str, duration: float, warmup: float,
     def snapshot() -> tuple[float, int, int]:
         marker = counters.get('sim_time')
         while counters.get('sim_time') == marker:
-            spin_for(0.0)
+            spin_for(0.01)
         return (float(counters['sim_time']), int(counters['step_overruns']),
                 int(counters['steps']))
 
@@ -110,7 +120,11 @@ def run_once(node, count: int, mode: str, duration: float, warmup: float,
         for proc in procs:
             proc.send_signal(2)
         for proc in procs:
-            proc.wait(20)
+            try:
+                proc.wait(60)  # a thousand robots' publishers take a while to destroy
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
     return {'rtf': (sim1 - sim0) / (wall1 - wall0),
             'overrun_pct': 100.0 * (over1 - over0) / max(steps1 - steps0, 1),
             'cpu_pct': 100.0 * (cpu1 - cpu0) / (wall1 - wall0)}
@@ -128,19 +142,21 @@ def main() -> None:
     print(f'fleet benchmark: diff_drive robots, dt = 1 ms RK4, cmd_vel bridged for every robot, '
           f'odom/TF/joint_states at 50 Hz per robot; {args.duration:g} s windows, median of '
           f'{args.repeats}; {os.cpu_count()} cores')
-    print('| robots | real-time factor (realtime) | step overruns | CPU (% of one core) | '
-          'fast mode (x real time) |')
-    print('|---|---|---|---|---|')
+    print('| robots | odom + joint_states subscribed | real-time factor (realtime) | step '
+          'overruns | CPU (% of one core) | fast mode (x real time) |')
+    print('|---|---|---|---|---|---|')
     with tempfile.TemporaryDirectory() as directory:
         for count in (int(n) for n in args.sizes.split(',')):
-            real = [run_once(node, count, 'realtime', args.duration, args.warmup, directory)
-                    for _ in range(args.repeats)]
-            fast = [run_once(node, count, 'fast', args.duration, args.warmup, directory)
-                    for _ in range(args.repeats)]
-            med = {k: statistics.median(r[k] for r in real) for k in real[0]}
-            speed = statistics.median(r['rtf'] for r in fast)
-            print(f'| {count} | {med["rtf"]:.4f} | {med["overrun_pct"]:.2f} % | '
-                  f'{med["cpu_pct"]:.1f} % | {speed:.2f} |', flush=True)
+            for listen in (True, False):
+                real = [run_once(node, count, 'realtime', args.duration, args.warmup,
+                                 directory, listen) for _ in range(args.repeats)]
+                fast = [run_once(node, count, 'fast', args.duration, args.warmup, directory,
+                                 listen) for _ in range(args.repeats)]
+                med = {k: statistics.median(r[k] for r in real) for k in real[0]}
+                speed = statistics.median(r['rtf'] for r in fast)
+                print(f'| {count} | {"yes" if listen else "no (TF only)"} | {med["rtf"]:.4f} | '
+                      f'{med["overrun_pct"]:.2f} % | {med["cpu_pct"]:.1f} % | {speed:.2f} |',
+                      flush=True)
     node.destroy_node()
     rclpy.shutdown()
 

@@ -216,3 +216,15 @@ def test_a_group_controller_refuses_what_it_is_not_exact_for():
     axes = [axis_settings(robot, a, {}, reachable_velocity(robot, a)) for a in range(3)]
     with pytest.raises(ValueError, match='omni3'):
         GroupController([robot], [axes])
+
+
+def test_the_grid_tool_writes_a_fleet_file_the_fleet_reads(tmp_path, capsys):
+    from mr_dynamics.tools import fleet_grid
+    out = tmp_path / 'grid.yaml'
+    assert fleet_grid.main(['4', '--robot', robot_file('diff_drive'), '--spacing', '3',
+                            '-o', str(out)]) == 0
+    specs = fleet.read_fleet_file(str(out))
+    assert [s.initial_pose for s in specs] == [(0.0, 0.0, 0.0), (3.0, 0.0, 0.0),
+                                               (0.0, 3.0, 0.0), (3.0, 3.0, 0.0)]
+    assert fleet_grid.main(['0', '--robot', robot_file('diff_drive')]) == 2
+    assert 'count = 0' in capsys.readouterr().err

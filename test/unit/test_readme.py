@@ -21,11 +21,12 @@ def readme() -> str:
         return stream.read()
 
 
-def test_the_library_snippet_runs():
+def test_the_library_snippets_run():
     blocks = [block for block in re.findall(r'```python\n(.*?)```', readme(), re.S)
               if 'from mr_dynamics import' in block]
-    assert len(blocks) == 1
-    exec(compile(blocks[0], 'README.md', 'exec'), {})  # noqa: S102 - our own documentation
+    assert len(blocks) >= 2  # the model library and the batch API
+    for block in blocks:
+        exec(compile(block, 'README.md', 'exec'), {})  # noqa: S102 - our own documentation
 
 
 @pytest.mark.parametrize('kind', models.KINDS)

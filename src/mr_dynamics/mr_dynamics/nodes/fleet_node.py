@@ -5,6 +5,7 @@
 from __future__ import annotations
 
 import math
+import time
 from typing import Any, Callable
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -29,6 +30,8 @@ from ..ros import cdr, conversions as conv
 from ..sensors import SensorSpec
 from ..simulation import CommandError
 
+#: Subscriber counts are read this often [s, wall time]: a fleet has hundreds of publishers.
+LISTENERS_PERIOD = 0.25
 #: Simulator parameters that describe one robot: a fleet file gives them per robot.
 PER_ROBOT = ('robot_file', 'joints', 'initial_pose', 'tf_frame_prefix')
 
@@ -81,6 +84,8 @@ class FleetNode(SimulatorNode):
         self._robots = [self._robot_interfaces(i, name) for i, name in
                         enumerate(self.fleet.names)]
         self._pub_applied = None
+        self._listening: list[dict[str, bool]] = []
+        self._listeners_read = -math.inf
         self._make_services()
         self._diag_timer = self.create_timer(1.0, self._publish_diagnostics)
 
@@ -229,28 +234,37 @@ class FleetNode(SimulatorNode):
         if not force and step % self.publish_every:
             return
         poses = []
-        for i, robot in enumerate(self._robots):
+        for i, (robot, listening) in enumerate(zip(self._robots, self._listeners())):
             sim = self.fleet.state(i)
             pose = sim.odometry_pose3d()
             poses.append(pose)
             pub = robot['pub']
-            if self._listened(pub['odom']):
+            if listening['odom']:
                 vx, vy, wz = sim.odometry_twist
                 pub['odom'].publish(robot['odom'].encode(t, *pose, (vx, vy, 0.0),
                                                          (0.0, 0.0, wz)))
-            if self._listened(pub['joint_states']):
+            if listening['joint_states']:
                 u = sim.applied_input()
                 pub['joint_states'].publish(robot['joints'].encode(
                     t, sim.joint_positions.tolist(), sim.joint_velocities.tolist(),
                     snapshot.wheel_efforts(sim, u)))
-            if self._listened(pub['ground_truth']):
+            if listening['ground_truth']:
                 u = sim.applied_input()
                 pub['ground_truth'].publish(robot['truth'].encode(
                     t, *sim.model.pose3d(sim.x), *sim.model.body_twist3d(sim.x, u)))
-            if self._listened(pub['robot_state']):
+            if listening['robot_state']:
                 pub['robot_state'].publish(robot['state'].encode(snapshot.take(sim)))
         if self.publish_tf:
             self._pub_tf.publish(self._tf_cdr.encode(t, poses))
+
+    def _listeners(self) -> list[dict[str, bool]]:
+        """Per robot, which topics have subscribers (re-read every LISTENERS_PERIOD)."""
+        now = time.monotonic()
+        if now - self._listeners_read >= LISTENERS_PERIOD:
+            self._listeners_read = now
+            self._listening = [{topic: self._listened(pub) for topic, pub in robot['pub'].items()}
+                               for robot in self._robots]
+        return self._listening
 
     def _state_of(self, i: int) -> RobotState:
         return conv.robot_state(snapshot.take(self.fleet.state(i)), self.world_frame,
