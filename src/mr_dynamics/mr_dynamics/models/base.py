@@ -452,7 +452,29 @@ class DifferentialWheels:
         return np.array([(v - a * w) / r, (v + a * w) / r])
 
 
-class WheeledModel(Model[AP]):
+class ClosureDynamics:
+    """``f``, ``f_list`` and ``list_derivative`` of a kind whose derivative is one closure."""
+
+    @property
+    def _derivative(self) -> ListFunction:
+        """Return the derivative ``(x, u) -> dx/dt`` on lists, its constants bound (cached)."""
+        raise NotImplementedError
+
+    def f(self, x: FloatArray, u: FloatArray) -> FloatArray:
+        """State derivative dx/dt for state ``x`` and input ``u``."""
+        return np.array(self._derivative(np.asarray(x, dtype=float).tolist(),
+                                         np.asarray(u, dtype=float).tolist()))
+
+    def f_list(self, x: list[float], u: list[float]) -> list[float]:
+        """:meth:`f` on plain lists of floats (the fast path of the fixed-step integrators)."""
+        return self._derivative(x, u)
+
+    def list_derivative(self) -> ListFunction:
+        """Return the closure itself, for the integrators' hot loop."""
+        return self._derivative
+
+
+class WheeledModel(ClosureDynamics, Model[AP]):
     """
     A model whose inputs drive wheels through an actuator (torque source or DC motor).
 
@@ -501,16 +523,6 @@ class WheeledModel(Model[AP]):
     def _split(self, x: FloatArray | Sequence[float]) -> tuple[list[float], list[float]]:
         values = self._values(x)
         return values[:self.n_mech], values[self.n_mech:]
-
-    def f(self, x: FloatArray, u: FloatArray) -> FloatArray:
-        return np.array(self.f_list(self._values(x), self._values(u)))
-
-    def f_list(self, x: list[float], u: list[float]) -> list[float]:
-        """:meth:`f` on plain lists of floats (the fast path of the fixed-step integrators)."""
-        return self._derivative(x, u)
-
-    def list_derivative(self) -> ListFunction:
-        return self._derivative
 
     @functools.cached_property
     def _derivative(self) -> ListFunction:

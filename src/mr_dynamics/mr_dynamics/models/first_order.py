@@ -25,8 +25,8 @@ from typing import Any, cast, Sequence, TYPE_CHECKING
 import numpy as np
 
 from ._common import wheel_radius_field, wheel_separation_field
-from .base import (BatchFunction, DifferentialWheels, FloatArray, fused_rk4, ListFunction,
-                   ListStep, Model, register, Twist)
+from .base import (BatchFunction, ClosureDynamics, DifferentialWheels, FloatArray, fused_rk4,
+                   ListFunction, ListStep, Model, register, Twist)
 from ..params import param, ParamsBase
 
 if TYPE_CHECKING:
@@ -58,7 +58,7 @@ class FirstOrderParams(ParamsBase):
 
 
 @register
-class FirstOrder(DifferentialWheels, Model[FirstOrderParams]):
+class FirstOrder(DifferentialWheels, ClosureDynamics, Model[FirstOrderParams]):
     """First-order (v, ω) velocity response, e.g. an identified velocity-controlled base."""
 
     kind = 'first_order'
@@ -149,16 +149,6 @@ class FirstOrder(DifferentialWheels, Model[FirstOrderParams]):
             return np.array([v * np.cos(yaw), v * np.sin(yaw), w, (k_v * u_v - v) / tau_v,
                              (k_w * u_w - w) / tau_w, (v - a * w) / r, (v + a * w) / r])
         return derivative
-
-    def f(self, x: FloatArray, u: FloatArray) -> FloatArray:
-        return np.array(self._derivative(np.asarray(x, dtype=float).tolist(),
-                                         np.asarray(u, dtype=float).tolist()))
-
-    def f_list(self, x: list[float], u: list[float]) -> list[float]:
-        return self._derivative(x, u)
-
-    def list_derivative(self) -> ListFunction:
-        return self._derivative
 
     def twist_rate_for_effort(self, x: FloatArray, effort: FloatArray) -> Twist:
         dx = self._dynamics(saturate=False)(np.asarray(x, dtype=float).tolist(),

@@ -54,7 +54,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from . import one_wheel_equations as equations
-from .base import FloatArray, ListFunction, Model, register, Twist
+from .base import ClosureDynamics, FloatArray, ListFunction, Model, register, Twist
 from ..friction import GRAVITY
 from ..params import param, ParamsBase
 
@@ -127,7 +127,7 @@ def _bisect(function: Callable[[float], float], low: float, high: float) -> floa
 
 
 @register
-class OneWheel(Model[OneWheelParams]):
+class OneWheel(ClosureDynamics, Model[OneWheelParams]):
     """Rolling disk with a carrier and a roll-axis reaction wheel (see the module docstring)."""
 
     kind = 'one_wheel'
@@ -174,17 +174,6 @@ class OneWheel(Model[OneWheelParams]):
         if not self._rolling_torque:
             return 0.0
         return self._rolling_torque * math.tanh(spin_rate / self.params.friction_smoothing)
-
-    def f(self, x: FloatArray, u: FloatArray) -> FloatArray:
-        return np.array(self.f_list(np.asarray(x, dtype=float).tolist(),
-                                    np.asarray(u, dtype=float).tolist()))
-
-    def f_list(self, x: list[float], u: list[float]) -> list[float]:
-        """:meth:`f` on plain lists of floats (the fast path of the fixed-step integrators)."""
-        return self._derivative(x, u)
-
-    def list_derivative(self) -> ListFunction:
-        return self._derivative
 
     @functools.cached_property
     def _derivative(self) -> ListFunction:

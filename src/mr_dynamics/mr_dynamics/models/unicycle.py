@@ -23,8 +23,8 @@ from typing import Any, cast, Sequence
 import numpy as np
 
 from ._common import wheel_radius_field, wheel_separation_field
-from .base import (BatchFunction, DifferentialWheels, FloatArray, ListFunction, ListStep, Model,
-                   register, Twist)
+from .base import (BatchFunction, ClosureDynamics, DifferentialWheels, FloatArray, ListFunction,
+                   ListStep, Model, register, Twist)
 from ..params import param, ParamsBase
 
 
@@ -54,7 +54,7 @@ def _need_input(u: FloatArray | None, what: str) -> FloatArray:
 
 
 @register
-class Unicycle(DifferentialWheels, Model[UnicycleParams]):
+class Unicycle(DifferentialWheels, ClosureDynamics, Model[UnicycleParams]):
     """Kinematic unicycle driven by (v, omega)."""
 
     kind = 'unicycle'
@@ -80,16 +80,6 @@ class Unicycle(DifferentialWheels, Model[UnicycleParams]):
     def _saturated(self, u: FloatArray) -> tuple[float, float]:
         vmax, wmax = self.params.max_linear_velocity, self.params.max_angular_velocity
         return min(max(float(u[0]), -vmax), vmax), min(max(float(u[1]), -wmax), wmax)
-
-    def f(self, x: FloatArray, u: FloatArray) -> FloatArray:
-        return np.array(self._derivative(np.asarray(x, dtype=float).tolist(),
-                                         np.asarray(u, dtype=float).tolist()))
-
-    def f_list(self, x: list[float], u: list[float]) -> list[float]:
-        return self._derivative(x, u)
-
-    def list_derivative(self) -> ListFunction:
-        return self._derivative
 
     @functools.cached_property
     def _derivative(self) -> ListFunction:
