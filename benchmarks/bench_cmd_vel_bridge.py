@@ -13,7 +13,8 @@ between +v and -v every 200 ms (and re-sent at 20 Hz, as Nav2 does):
   each step. Latency is to the first ``applied_commands`` message (the input a step applied)
   with the new sign; CPU is the simulator process's minus that of the same simulator with no
   bridge and no commands, measured in the same run (the bridge's own cost, plus publishing
-  ``applied_commands``, which the measurement needs).
+  ``applied_commands``, which the measurement needs). ``hosted, unobserved`` is the same run
+  with nobody on ``applied_commands``: the bridge's own cost, without a latency.
 
     scripts/bench.sh benchmarks/bench_cmd_vel_bridge.py --duration 20 --repeats 3
 """
@@ -38,7 +39,8 @@ from bench_simulator import proc_usage, ROBOT
 CONFIGURATIONS = {  # name: (extra simulator parameters, bridge process?, command topic)
     'process': ([], True, '/bb/wheel_commands'),
     'hosted': (['-p', 'cmd_vel_bridge:=true'], False, '/bb/applied_commands'),
-    'simulator alone': ([], False, ''),
+    'hosted, unobserved': (['-p', 'cmd_vel_bridge:=true'], False, ''),
+    'simulator alone': ([], False, None),
 }
 
 
@@ -52,7 +54,7 @@ def run_once(node, configuration: str, duration: float, warmup: float) -> dict[s
     extra, bridge_process, topic = CONFIGURATIONS[configuration]
     procs = [start('simulator', extra)] + ([start('cmd_vel_bridge', [])] if bridge_process
                                            else [])
-    if not topic:  # the baseline: CPU only
+    if topic is None:  # the baseline: CPU only, no cmd_vel
         time.sleep(warmup)
         cpu0, wall0 = proc_usage(procs[0].pid)[0], time.monotonic()
         time.sleep(duration)
@@ -62,8 +64,9 @@ def run_once(node, configuration: str, duration: float, warmup: float) -> dict[s
             proc.wait(10)
         return {'cpu_pct': cpu}
     received: list[tuple[float, float]] = []  # (wall time, total drive torque)
-    sub = node.create_subscription(
-        WheelCommand, topic, lambda m: received.append((time.monotonic(), sum(m.values))), 1000)
+    sub = node.create_subscription(  # topic '': CPU only, driven but with nobody listening
+        WheelCommand, topic or '/bb/nobody', lambda m: received.append(
+            (time.monotonic(), sum(m.values))), 1000)
     pub = node.create_publisher(Twist, '/bb/cmd_vel', 10)
     latencies, sign, switch_at = [], 1.0, None
     try:
@@ -101,9 +104,9 @@ def run_once(node, configuration: str, duration: float, warmup: float) -> dict[s
         for proc in procs:
             proc.send_signal(2)
             proc.wait(10)
-    ms = np.array(latencies) * 1e3
+    ms = np.array(latencies) * 1e3 if latencies else np.array([np.nan])
     return {'p50': float(np.percentile(ms, 50)), 'p99': float(np.percentile(ms, 99)),
-            'max': float(ms.max()), 'n': float(len(ms)),
+            'max': float(ms.max()), 'n': float(len(latencies)),
             'cpu_pct': 100.0 * (cpu1 - cpu0) / (wall1 - wall0)}
 
 
@@ -124,7 +127,8 @@ def main() -> None:
     med = {name: {k: statistics.median(r[k] for r in rs) for k in rs[0]}
            for name, rs in runs.items()}
     alone = med.pop('simulator alone')['cpu_pct']
-    med['hosted']['cpu_pct'] -= alone
+    for name in ('hosted', 'hosted, unobserved'):
+        med[name]['cpu_pct'] -= alone
     print(f'cmd_vel bridge benchmark: diff_drive, bridge at 1 kHz of sim time, simulator in real '
           f'time; {args.duration:g} s windows, median of {args.repeats} runs; '
           f'{os.cpu_count()} cores; simulator alone {alone:.1f} % of a core')
@@ -132,8 +136,8 @@ def main() -> None:
           '(% of one core) |')
     print('|---|---|---|---|---|---|')
     for name, m in med.items():
-        print(f'| {name} | {m["p50"]:.2f} ms | {m["p99"]:.2f} ms | {m["max"]:.2f} ms | '
-              f'{m["n"]:.0f} | {m["cpu_pct"]:.1f} % |')
+        times = [f'{m[k]:.2f} ms' if m['n'] else '-' for k in ('p50', 'p99', 'max')]
+        print(f'| {name} | {" | ".join(times)} | {m["n"]:.0f} | {m["cpu_pct"]:.1f} % |')
 
 
 if __name__ == '__main__':
