@@ -66,26 +66,24 @@ class GroupController:
         self.low = np.array([c.low for c in scalar]).T
         self.high = np.array([c.high for c in scalar]).T
         lim = [[a.limits for a in ax] for ax in axes]
-        self.max_velocity = np.array([[a.max_velocity for a in ax] for ax in lim]).T
-        self.min_velocity = _nan_to(np.array([[a.min_velocity for a in ax] for ax in lim]).T,
-                                    math.nan)
-        self.min_velocity = np.where(np.isnan(self.min_velocity), -self.max_velocity,
-                                     self.min_velocity)
+        highest = np.array([[a.max_velocity for a in ax] for ax in lim]).T
+        lowest = np.array([[a.min_velocity for a in ax] for ax in lim]).T
+        #: Velocity bounds (3, N), an unset limit as ±inf (min_velocity unset: -max_velocity).
+        self.upper_velocity = _nan_to(highest, math.inf)
+        self.lower_velocity = _nan_to(np.where(np.isnan(lowest), -highest, lowest), -math.inf)
         acceleration = np.array([[a.max_acceleration for a in ax] for ax in lim]).T
         deceleration = np.array([[a.max_deceleration for a in ax] for ax in lim]).T
         self.max_acceleration = _nan_to(acceleration, math.inf)
         self.max_deceleration = _nan_to(np.where(np.isnan(deceleration), acceleration,
                                                  deceleration), math.inf)
-        self.reset(np.ones(self.size, dtype=bool))
+        self.reference = np.zeros((3, self.size))
+        self.rate = np.zeros((3, self.size))
+        self.integral = np.zeros((3, self.size))
         self.target = np.zeros((3, self.size))
         self.active = np.zeros(self.size, dtype=bool)
 
     def reset(self, which: FloatArray) -> None:
         """Clear the reference rate and integral of the robots ``which`` (a mask)."""
-        if not hasattr(self, 'reference'):
-            self.reference = np.zeros((3, self.size))
-            self.rate = np.zeros((3, self.size))
-            self.integral = np.zeros((3, self.size))
         self.rate[:, which] = 0.0
         self.integral[:, which] = 0.0
 
@@ -96,8 +94,7 @@ class GroupController:
 
     def update_reference(self, target: FloatArray, dt: float) -> None:
         """Every robot's reference toward ``target`` (3, N), within its limits (TwistReference)."""
-        goal = np.minimum(target, _nan_to(self.max_velocity, math.inf))
-        goal = np.maximum(goal, _nan_to(self.min_velocity, -math.inf))
+        goal = np.maximum(np.minimum(target, self.upper_velocity), self.lower_velocity)
         value = self.reference
         gap = goal - value
         slowing = (np.abs(goal) < np.abs(value)) | (goal * value < 0.0)
