@@ -3,9 +3,10 @@
 # SPDX-License-Identifier: Apache-2.0
 """Simulator benchmark: prints its figures, asserts nothing about speed.
 
-Runs the simulator as a real process (default robot, default publishing; this process
-subscribes to odom, /tf, joint_states, robot_state and diagnostics) and measures, after
-a warm-up: achieved real-time factor (sim time advanced / wall time), step overruns, CPU use
+Runs the simulator as a real process (default robot, default publishing; a listener process
+subscribes to /clock, odom, /tf, joint_states and robot_state, taking the bytes) and measures,
+from the simulator's diagnostics after a warm-up: achieved real-time factor (sim time advanced /
+wall time), step overruns, CPU use
 of the process (share of one core, from /proc) and resident-memory growth; then the same in
 'fast' mode (as fast as possible); then the model step alone in-process. Each figure is the
 median over --repeats runs.
@@ -25,11 +26,6 @@ import time
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from mr_dynamics_msgs.msg import RobotState
-from nav_msgs.msg import Odometry
-from rclpy.qos import QoSProfile
-from sensor_msgs.msg import JointState
-from tf2_msgs.msg import TFMessage
 
 from mr_dynamics import config, integrators
 
@@ -48,57 +44,76 @@ def proc_usage(pid: int) -> tuple[float, int]:
     return (int(fields[11]) + int(fields[12])) / TICKS, resident
 
 
+LISTENER = """
+import rclpy
+from rclpy.experimental import EventsExecutor
+from rclpy.qos import QoSProfile
+from mr_dynamics_msgs.msg import RobotState
+from nav_msgs.msg import Odometry
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from tf2_msgs.msg import TFMessage
+rclpy.init()
+node = rclpy.create_node('bench_listener')
+for kind, topic, depth in ((Clock, '/clock', 10), (Odometry, '/bench/odom', 10),
+                           (TFMessage, '/tf', 100), (JointState, '/bench/joint_states', 10),
+                           (RobotState, '/bench/robot_state', 10)):
+    node.create_subscription(kind, topic, lambda m: None, QoSProfile(depth=depth), raw=True)
+executor = EventsExecutor()
+executor.add_node(node)
+print('ready', flush=True)
+executor.spin()
+"""
+
+
 def run_simulator(mode: str, extra: list[str], duration: float, warmup: float,
                   node) -> dict[str, float]:
     from ament_index_python.packages import get_package_prefix
     exe = os.path.join(get_package_prefix('mr_dynamics'), 'lib', 'mr_dynamics', 'simulator')
+    # What a navigation stack (or a recorder) listens to, so that these messages are really
+    # sent: a listener of its own, taking the bytes (a recorder's cost, no deserialisation).
+    listener = subprocess.Popen([sys.executable, '-c', LISTENER], stdout=subprocess.PIPE,
+                                stderr=subprocess.STDOUT, text=True)
+    assert listener.stdout is not None and listener.stdout.readline().strip() == 'ready'
     proc = subprocess.Popen([exe, '--ros-args', '-r', '__ns:=/bench', '--params-file', ROBOT,
                              '-p', f'mode:={mode}', *extra], stdout=subprocess.DEVNULL,
                             stderr=subprocess.STDOUT)
     counters: dict[str, str] = {}
-    stamp = [0.0, 0.0]  # (wall time of receipt, sim time) of the latest robot_state
+    stamp = [0.0, 0.0]  # (wall time of receipt, sim time) of the latest diagnostics
 
     def on_diag(msg: DiagnosticArray) -> None:
         for status in msg.status:
             if status.name.startswith('/bench/simulator'):
                 counters.clear()
                 counters.update({kv.key: kv.value for kv in status.values})
+                stamp[:] = time.monotonic(), float(counters['sim_time'])
 
-    def on_state(msg: RobotState) -> None:
-        stamp[:] = time.monotonic(), msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-
-    subs = [node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 10),
-            node.create_subscription(RobotState, '/bench/robot_state', on_state, 10)]
-    # What a navigation stack listens to, so that these messages are really sent.
-    subs += [node.create_subscription(Odometry, '/bench/odom', lambda m: None, 10),
-             node.create_subscription(TFMessage, '/tf', lambda m: None, QoSProfile(depth=100)),
-             node.create_subscription(JointState, '/bench/joint_states', lambda m: None, 10)]
+    sub = node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 10)
 
     def spin_for(seconds: float) -> None:
         end = time.monotonic() + seconds
-        while time.monotonic() < end or not counters or not stamp[0]:
+        while time.monotonic() < end or not counters:
             rclpy.spin_once(node, timeout_sec=0.01)
 
-    def counter_snapshot() -> tuple[int, int]:
+    def snapshot() -> tuple[float, float, int, int]:
         marker = counters.get('sim_time')
         while counters.get('sim_time') == marker:  # wait for a fresh diagnostics message
             rclpy.spin_once(node, timeout_sec=0.01)
-        return int(counters['step_overruns']), int(counters['steps'])
+        return (*stamp, int(counters['step_overruns']), int(counters['steps']))
 
     try:
         spin_for(warmup)
-        over0, steps0 = counter_snapshot()
+        wall0, sim0, over0, steps0 = snapshot()
         cpu0, rss0 = proc_usage(proc.pid)
-        wall0, sim0 = stamp
         spin_for(duration)
-        wall1, sim1 = stamp
+        wall1, sim1, over1, steps1 = snapshot()
         cpu1, rss1 = proc_usage(proc.pid)
-        over1, steps1 = counter_snapshot()
     finally:
-        for sub in subs:
-            node.destroy_subscription(sub)
+        node.destroy_subscription(sub)
         proc.send_signal(2)
         proc.wait(10)
+        listener.kill()
+        listener.wait(10)
     return {'rtf': (sim1 - sim0) / (wall1 - wall0),
             'overrun_pct': 100.0 * (over1 - over0) / max(steps1 - steps0, 1),
             'cpu_pct': 100.0 * (cpu1 - cpu0) / (wall1 - wall0),
@@ -108,7 +123,7 @@ def run_simulator(mode: str, extra: list[str], duration: float, warmup: float,
 CASES = {'realtime': ('realtime', 'realtime, defaults (/clock 1 kHz)', []),
          'realtime_fifo': ('realtime', 'realtime, loop_priority 10 (SCHED_FIFO)',
                            ['-p', 'loop_priority:=10']),
-         'fast': ('fast', 'fast, defaults (/clock 1 kHz)', []),
+         'fast': ('fast', 'fast, defaults (/clock at most 1 kHz of wall time)', []),
          'fast100': ('fast', 'fast, all publishing at 100 Hz',
                      ['-p', 'clock_publish_rate:=100.0'])}
 

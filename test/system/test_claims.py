@@ -192,13 +192,27 @@ def test_step_is_refused_while_running_and_pause_false_resumes(launch, test_node
     assert not refused.success and refused.step > stepped.step
 
 
-def test_fast_mode_runs_faster_than_real_time(launch, test_node):
+def test_fast_mode_runs_faster_than_real_time_with_a_wall_capped_clock(launch, test_node):
     launch('simulator', '-r', '__ns:=/fast', '--params-file', DIFF_DRIVE, '-p', 'mode:=fast',
-           '-p', 'clock_publish_rate:=100.0')
+           '-p', 'fast_clock_wall_rate:=200.0')
     samples = clock_samples(test_node)
     rate = measure_rate(test_node, samples, skip_ns=500_000_000, window_ns=2_000_000_000)
     print(f'fast mode: {rate:.2f} sim s per wall s')
     assert rate > 1.5
+    window = samples[len(samples) // 2:]
+    wall_gaps = np.diff([wall for wall, _ in window])
+    assert np.min(wall_gaps) >= 4_900_000  # at most 200 per wall second: 5 ms apart
+    assert all(sim % 1_000_000 == 0 for _, sim in window)  # each on a 1 kHz clock tick
+    assert np.all(np.diff([sim for _, sim in window]) > 0)
+    # Pausing publishes the time it stops at; a requested step then ticks 1 ms (uncapped).
+    sim = Sim(test_node, 'fast')
+    assert call(test_node, sim.pause_client, SetBool.Request(data=True)).message == 'paused'
+    spin_for(test_node, 0.3)
+    paused_at = samples[-1][1]
+    stepped = sim.step(3)
+    spin_until(test_node, lambda: samples[-1][1] == stamp_ns(stepped.sim_time), 5.0)
+    assert stamp_ns(stepped.sim_time) == paused_at + 3_000_000
+    assert [t for _, t in samples[-3:]] == [paused_at + k * 1_000_000 for k in (1, 2, 3)]
 
 
 def test_realtime_mode_holds_the_real_time_factor(launch, test_node):

@@ -98,6 +98,27 @@ def test_brake_leaves_the_steering_alone_and_stops_the_car():
     assert abs(sim.model.body_twist(sim.x)[0]) < 1e-3
 
 
+@pytest.mark.parametrize('kind', models.KINDS)
+def test_brake_from_the_state_list_equals_the_array_brake(kind):
+    """The every-step brake (lists) gives the doubles of the servo's array arithmetic."""
+    from mr_dynamics.wheel_servo import WheelServo
+    model = models.create(kind)
+    servo = WheelServo(model)
+    if not servo.inputs:  # kinematic kinds: no actuator, the watchdog gives zero input
+        assert model.actuator_kind == 'none'
+        return
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        x = model.default_state() + rng.normal(0.0, 3.0, model.default_state().size)
+        speeds = model.wheel_speeds(x)
+        assert model.wheel_speed_list(x.tolist()) == speeds.tolist()
+        u = np.zeros(len(model.input_names))
+        u[servo.inputs] = np.clip(-servo.gains * speeds[:len(servo.inputs)],
+                                  servo.low[servo.inputs], servo.high[servo.inputs])
+        assert servo.brake_inputs(x.tolist()) == u.tolist()
+        assert any(u)  # a moving robot is braked
+
+
 @pytest.mark.parametrize('params', [{'coulomb_friction': 0.02},
                                     {'actuator': 'dc_motor', 'coulomb_friction': 0.02}])
 def test_pi_velocity_servo_has_no_steady_state_lag(params):

@@ -133,6 +133,10 @@ class SimulatorParams(RobotNodeParams):
     publish_rate: float = param(100.0, 'Hz', 'odom, joint_states, TF, ground_truth and '
                                 'robot_state rate (sim time)', gt=0.0)
     clock_publish_rate: float = param(1000.0, 'Hz', '/clock rate (sim time)', gt=0.0)
+    fast_clock_wall_rate: float = param(1000.0, 'Hz', 'fast mode: /clock at most this often '
+                                        'per wall second (each message carries the exact sim '
+                                        'time of its step; 0: at every clock_publish_rate '
+                                        'tick)', ge=0.0)
     publish_clock: bool = flag(True, 'publish /clock; false: follow the /clock of another '
                                'simulator (realtime and fast modes)')
     tf_frame_prefix: str = text('', 'prefix of the odom and base frames (multi-robot), e.g. '

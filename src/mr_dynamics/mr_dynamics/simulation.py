@@ -77,6 +77,7 @@ class Simulation:
         self._gyro_index = model.pose_indices[2] if model.odometry_yaw_from_gyro else None
         self.low, self.high = model.input_limits()
         self.zero_input = np.zeros(len(model.input_names))
+        self._zero_list = self.zero_input.tolist()
         self.saturated_count = 0
         self.servo = WheelServo(model, velocity_servo_time_constant,
                                 velocity_servo_gain or None)
@@ -218,13 +219,18 @@ class Simulation:
         """Return the input the next step applies: the held command, or the watchdog's if stale."""
         if self.step_count <= self._fresh_until and self.velocity_target is None:
             return self.command  # the common case: a fresh held command (as in step)
+        return np.array(self._unheld_input())
+
+    def _unheld_input(self) -> list[float]:
+        """Return the input when no fresh command is held: the watchdog's or the wheel servo's."""
         if self.command_stale:
             if self.timeout_behavior == 'brake' and self.servo.inputs:
-                return self.servo.brake(self.x)
-            return self.zero_input
+                return self.servo.brake_inputs(self._state)
+            return self._zero_list
         if self.velocity_target is not None:
-            return self.servo.command(self.x, self.velocity_target)
-        return self.command
+            servo: list[float] = self.servo.command(self.x, self.velocity_target).tolist()
+            return servo
+        return self._command_list
 
     def hold_velocity(self, target: FloatArray) -> None:
         """Servo the wheels to ``target`` [rad/s] from now (needs :attr:`velocity_commands`)."""
@@ -259,7 +265,7 @@ class Simulation:
         if count <= self._fresh_until and self.velocity_target is None:
             u = self._command_list  # the common case: a fresh held command (applied_input)
         else:
-            u = self.applied_input().tolist()
+            u = self._unheld_input()
             if self.velocity_target is not None and not self.command_stale:
                 self.servo.integrate(self.x, self.velocity_target, self.dt)
         x = self._advance(self._state, u, self.dt)

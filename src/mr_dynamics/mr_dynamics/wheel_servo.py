@@ -79,6 +79,9 @@ class WheelServo:
         self.integral_gains = self.gains / (4.0 * time_constant)
         self.feedforward = model.velocity_feedforward()
         self.integral = np.zeros(len(self.inputs))
+        self._brake_gains = (-self.gains).tolist()
+        self._drive_low = self.low[self.inputs].tolist()
+        self._drive_high = self.high[self.inputs].tolist()
 
     @property
     def full(self) -> bool:
@@ -106,7 +109,16 @@ class WheelServo:
 
     def brake(self, x: FloatArray) -> FloatArray:
         """Return inputs that stop the wheels within the input limits (other inputs zero)."""
-        return self._inputs(-self.gains * self._speeds(x))
+        return np.array(self.brake_inputs(x.tolist()))
+
+    def brake_inputs(self, x: list[float]) -> list[float]:
+        """:meth:`brake` of a state given as a list, as a list."""
+        u = [0.0] * len(self.model.input_names)
+        speeds = self.model.wheel_speed_list(x)
+        for i, gain, low, high, speed in zip(self.inputs, self._brake_gains, self._drive_low,
+                                             self._drive_high, speeds):
+            u[i] = min(max(gain * speed, low), high)
+        return u
 
     def _speeds(self, x: FloatArray) -> FloatArray:
         return self.model.wheel_speeds(x)[:len(self.inputs)]

@@ -360,6 +360,11 @@ class Model(Generic[P]):
         """Wheel spin rates [rad/s], in the order of ``wheel_joint_names``."""
         return np.zeros(0)
 
+    def wheel_speed_list(self, x: list[float]) -> list[float]:
+        """:meth:`wheel_speeds` (without an input) of a state given as a list, as a list."""
+        speeds: list[float] = self.wheel_speeds(np.array(x)).tolist()
+        return speeds
+
     def wheel_positions(self, x: FloatArray) -> FloatArray:
         """Unwrapped wheel angles [rad], in the order of ``wheel_joint_names``."""
         return np.asarray(x, dtype=float)[list(self.wheel_angle_indices)]
@@ -579,6 +584,9 @@ class WheeledModel(ClosureDynamics, Model[AP]):
 
     def wheel_speeds(self, x: FloatArray, u: FloatArray | None = None) -> FloatArray:
         return np.array(self._wheel_speeds(self._split(x)[0]))
+
+    def wheel_speed_list(self, x: list[float]) -> list[float]:
+        return self._wheel_speeds(x[:self.n_mech])
 
     def wheel_torques(self, x: FloatArray, u: FloatArray) -> FloatArray:
         xm, xa = self._split(x)

@@ -123,6 +123,9 @@ class CarLike(WheeledModel[CarLikeParams]):
         steer_rate = 0.0 if u is None else self._steering_rate(xm[6], float(u[1]))
         return np.array([xm[3] / self.params.wheel_radius, steer_rate])
 
+    def wheel_speed_list(self, x: list[float]) -> list[float]:
+        return [x[3] / self.params.wheel_radius, 0.0]
+
     def wheel_torques(self, x: FloatArray, u: FloatArray) -> FloatArray:
         """Rear axle torque [N·m], and 0 for the steering joint."""
         return np.append(super().wheel_torques(x, u), 0.0)

@@ -40,6 +40,7 @@ from ..throttle import Throttle
 TF_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 CLOCK_IN_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
 CHUNK_PAUSE = 1e-4  # [s] between the chunks of a long step: the other callbacks get the lock
+FAST_SLICE = 0.005  # [s] of wall time stepped at a time in fast mode (services wait at most this)
 
 
 class SimulatorNode(Node):
@@ -99,13 +100,40 @@ class SimulatorNode(Node):
                                    'published at every step')
         self.mode, self.rtf = p.mode, p.real_time_factor
         self.paused = self.mode == 'lockstep'
-        self.clock_every = max(1, int(round(1.0 / (p.clock_publish_rate * p.dt))))
+        self._set_clock_policy(p)
         self.odom_frame = p.tf_frame_prefix + p.odom_frame_id
         self.base_frame = p.tf_frame_prefix + p.base_frame_id
         self.world_frame = p.world_frame_id
         self.publish_tf = p.enable_odom_tf
         self.publish_clock = p.publish_clock
         self.following = not p.publish_clock and self.mode != 'lockstep'
+
+    def _set_clock_policy(self, p: SimulatorParams) -> None:
+        """
+        Set when /clock goes out: each ``clock_publish_rate`` tick, capped in fast mode.
+
+        In fast mode at most ``fast_clock_wall_rate`` times per wall second: at 50x real time
+        a 1 kHz sim-time clock would be 50 kHz of messages, more than any subscriber (or the
+        publisher) keeps up with; a time-source subscriber needs only the latest time.
+        """
+        self.clock_every = max(1, int(round(1.0 / (p.clock_publish_rate * p.dt))))
+        capped = self.mode == 'fast' and p.fast_clock_wall_rate > 0.0
+        self._clock_wall_period = 1.0 / p.fast_clock_wall_rate if capped else 0.0
+        self._next_clock_wall = 0.0
+
+    def _clock_due(self, step: int, force: bool) -> bool:
+        """Whether /clock goes out at step ``step`` (always when ``force``; uncapped if paused)."""
+        if force:
+            return True
+        if step % self.clock_every:
+            return False
+        if not self._clock_wall_period or self.paused:
+            return True
+        now = time.perf_counter()
+        if now < self._next_clock_wall:
+            return False
+        self._next_clock_wall = now + self._clock_wall_period
+        return True
 
     def _check_dt(self, model: Any, dt: float, method: str, policy: str) -> None:
         """
@@ -400,6 +428,8 @@ class SimulatorNode(Node):
             self._interrupt_steps = self._stepping
             self.paused = bool(request.data)
             self._rtf_window = (time.perf_counter(), self._counters['steps'])
+            if self.paused and self.publish_clock:
+                self._pub_clock.publish(self._clock_cdr.encode(self.sim.time_ns))
         self._wake.set()
         response.success, response.message = True, 'paused' if self.paused else 'running'
         return response
@@ -480,13 +510,22 @@ class SimulatorNode(Node):
             elif self.following:
                 self._follow_clock()
             elif self.mode == 'fast':
-                with self._lock:
-                    for _ in range(self.publish_every):
-                        if self.paused or not self._advance():
-                            break
-                time.sleep(0)
+                self._run_fast_slice()
             else:
                 self._run_realtime()
+
+    def _run_fast_slice(self) -> None:
+        """
+        Step as fast as possible for ``FAST_SLICE`` of wall time, then let other threads in.
+
+        Each hand-over of the interpreter to another thread costs far more than a step, so
+        the services wait at most one slice.
+        """
+        end = time.perf_counter() + FAST_SLICE
+        with self._lock:
+            while not self.paused and self._advance() and time.perf_counter() < end:
+                pass
+        time.sleep(0)
 
     def _follow_clock(self) -> None:
         """Step up to the latest /clock received (never past it); wait when none comes."""
@@ -527,7 +566,7 @@ class SimulatorNode(Node):
         """Publish what falls due at this step; messages nobody subscribes to are not built."""
         sim = self.sim
         step, t = sim.step_count, sim.time_ns
-        if self.publish_clock and (force or step % self.clock_every == 0):
+        if self.publish_clock and self._clock_due(step, force):
             self._pub_clock.publish(self._clock_cdr.encode(t))
         if not force and step % self.publish_every:
             return
