@@ -56,7 +56,8 @@ def wheel_efforts(sim: Simulation, u: np.ndarray) -> list[float]:
 def take(sim: Simulation) -> RobotSnapshot:
     """Snapshot of ``sim`` under the input its next step applies."""
     model, x, u = sim.model, sim.x, sim.applied_input()
-    finite = bool(np.all(np.isfinite(x)))
+    state = x.tolist()
+    finite = math.isfinite(sum(state))  # any nan or inf makes the sum non-finite
     position, orientation = model.pose3d(x)
     linear, angular = model.body_twist3d(x, u)
     nan = (math.nan,) * 3
@@ -78,4 +79,4 @@ def take(sim: Simulation) -> RobotSnapshot:
         contact_force=list(slip[2]) if slip else [],
         kinetic_energy=float(model.kinetic_energy(x, u)) if finite else math.nan,
         dissipated_power=float(model.power(x, u)[1]) if finite else math.nan,
-        state_names=model.state_names, state=x.tolist())
+        state_names=model.state_names, state=state)
