@@ -269,41 +269,95 @@ def hand_unicycle(model: Any) -> Run:
     return run
 
 
-def hand_holonomic(model: Any) -> Run:
-    """Omni or mecanum base: wheel rates J ν, (M + I_0 JᵀJ) ν̇ = Jᵀ(τ - β ω_w) + Coriolis."""
+def _holonomic_constants(model: Any) -> tuple[list[float], list[float], tuple[float, ...]]:
+    """Omni or mecanum base: J and (M + I_0 JᵀJ)⁻¹ flattened, and (β, m, D_x, D_y, D_ω, τ_max)."""
     p = model.params
-    jac, m_inv = model.J.tolist(), np.linalg.inv(model.mass_matrix).tolist()
-    n, beta, m, lim = len(jac), p.viscous_friction, p.mass, p.torque.effort_limit
+    return (sum(model.J.tolist(), []), sum(np.linalg.inv(model.mass_matrix).tolist(), []),
+            (p.viscous_friction, p.mass, p.friction_x, p.friction_y, p.friction_yaw,
+             p.torque.effort_limit))
+
+
+def hand_omni3(model: Any) -> Run:
+    """Three omni wheels: ω_w = J ν, (M + I_0 JᵀJ) ν̇ = Jᵀ(τ - β ω_w) - D ν + Coriolis."""
+    jac, m_inv, (beta, m, fx, fy, fw, lim) = _holonomic_constants(model)
+    a0, b0, c0, a1, b1, c1, a2, b2, c2 = jac
+    i00, i01, i02, i10, i11, i12, i20, i21, i22 = m_inv
     cos, sin = math.cos, math.sin
 
     def run(x: list[float], u: list[float], dt: float, steps: int) -> list[float]:
-        taus = [_sat(ui, lim) for ui in u]
+        px, py, th, vx, vy, w, q0, q1, q2 = x
+        t0, t1, t2 = _sat(u[0], lim), _sat(u[1], lim), _sat(u[2], lim)
 
-        def f(s: list[float]) -> list[float]:
-            th, vx, vy, w = s[2], s[3], s[4], s[5]
-            wheels = [ja * vx + jb * vy + jc * w for ja, jb, jc in jac]
-            net = [t - beta * wi for t, wi in zip(taus, wheels)]
-            f0 = f1 = f2 = 0.0
-            for (ja, jb, jc), ni in zip(jac, net):
-                f0 += ja * ni
-                f1 += jb * ni
-                f2 += jc * ni
-            f0 += m * w * vy - p.friction_x * vx
-            f1 += -m * w * vx - p.friction_y * vy
-            f2 -= p.friction_yaw * w
-            c, s_ = cos(th), sin(th)
-            return [vx * c - vy * s_, vx * s_ + vy * c, w,
-                    *(ra * f0 + rb * f1 + rc * f2 for ra, rb, rc in m_inv), *wheels]
+        def f(th: float, vx: float, vy: float, w: float) -> tuple[float, ...]:
+            w0, w1, w2 = a0 * vx + b0 * vy + c0 * w, a1 * vx + b1 * vy + c1 * w, \
+                a2 * vx + b2 * vy + c2 * w
+            n0, n1, n2 = t0 - beta * w0, t1 - beta * w1, t2 - beta * w2
+            f0 = a0 * n0 + a1 * n1 + a2 * n2 + m * w * vy - fx * vx
+            f1 = b0 * n0 + b1 * n1 + b2 * n2 - m * w * vx - fy * vy
+            f2 = c0 * n0 + c1 * n1 + c2 * n2 - fw * w
+            c, s = cos(th), sin(th)
+            return (vx * c - vy * s, vx * s + vy * c, w, i00 * f0 + i01 * f1 + i02 * f2,
+                    i10 * f0 + i11 * f1 + i12 * f2, i20 * f0 + i21 * f1 + i22 * f2, w0, w1, w2)
         h, s = 0.5 * dt, dt / 6.0
-        size = 6 + n
         for _ in range(steps):
-            k1 = f(x)
-            k2 = f([x[i] + h * k1[i] for i in range(size)])
-            k3 = f([x[i] + h * k2[i] for i in range(size)])
-            k4 = f([x[i] + dt * k3[i] for i in range(size)])
-            x = [x[i] + s * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]) for i in range(size)]
-            x[2] = (x[2] + PI) % TURN - PI
-        return x
+            k1 = f(th, vx, vy, w)
+            k2 = f(th + h * k1[2], vx + h * k1[3], vy + h * k1[4], w + h * k1[5])
+            k3 = f(th + h * k2[2], vx + h * k2[3], vy + h * k2[4], w + h * k2[5])
+            k4 = f(th + dt * k3[2], vx + dt * k3[3], vy + dt * k3[4], w + dt * k3[5])
+            px += s * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0])
+            py += s * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1])
+            th += s * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2])
+            vx += s * (k1[3] + 2.0 * (k2[3] + k3[3]) + k4[3])
+            vy += s * (k1[4] + 2.0 * (k2[4] + k3[4]) + k4[4])
+            w += s * (k1[5] + 2.0 * (k2[5] + k3[5]) + k4[5])
+            q0 += s * (k1[6] + 2.0 * (k2[6] + k3[6]) + k4[6])
+            q1 += s * (k1[7] + 2.0 * (k2[7] + k3[7]) + k4[7])
+            q2 += s * (k1[8] + 2.0 * (k2[8] + k3[8]) + k4[8])
+            th = (th + PI) % TURN - PI
+        return [px, py, th, vx, vy, w, q0, q1, q2]
+    return run
+
+
+def hand_mecanum4(model: Any) -> Run:
+    """Four mecanum wheels: the equations of :func:`hand_omni3` with a fourth wheel."""
+    jac, m_inv, (beta, m, fx, fy, fw, lim) = _holonomic_constants(model)
+    a0, b0, c0, a1, b1, c1, a2, b2, c2, a3, b3, c3 = jac
+    i00, i01, i02, i10, i11, i12, i20, i21, i22 = m_inv
+    cos, sin = math.cos, math.sin
+
+    def run(x: list[float], u: list[float], dt: float, steps: int) -> list[float]:
+        px, py, th, vx, vy, w, q0, q1, q2, q3 = x
+        t0, t1, t2, t3 = _sat(u[0], lim), _sat(u[1], lim), _sat(u[2], lim), _sat(u[3], lim)
+
+        def f(th: float, vx: float, vy: float, w: float) -> tuple[float, ...]:
+            w0, w1, w2, w3 = a0 * vx + b0 * vy + c0 * w, a1 * vx + b1 * vy + c1 * w, \
+                a2 * vx + b2 * vy + c2 * w, a3 * vx + b3 * vy + c3 * w
+            n0, n1, n2, n3 = t0 - beta * w0, t1 - beta * w1, t2 - beta * w2, t3 - beta * w3
+            f0 = a0 * n0 + a1 * n1 + a2 * n2 + a3 * n3 + m * w * vy - fx * vx
+            f1 = b0 * n0 + b1 * n1 + b2 * n2 + b3 * n3 - m * w * vx - fy * vy
+            f2 = c0 * n0 + c1 * n1 + c2 * n2 + c3 * n3 - fw * w
+            c, s = cos(th), sin(th)
+            return (vx * c - vy * s, vx * s + vy * c, w, i00 * f0 + i01 * f1 + i02 * f2,
+                    i10 * f0 + i11 * f1 + i12 * f2, i20 * f0 + i21 * f1 + i22 * f2, w0, w1, w2,
+                    w3)
+        h, s = 0.5 * dt, dt / 6.0
+        for _ in range(steps):
+            k1 = f(th, vx, vy, w)
+            k2 = f(th + h * k1[2], vx + h * k1[3], vy + h * k1[4], w + h * k1[5])
+            k3 = f(th + h * k2[2], vx + h * k2[3], vy + h * k2[4], w + h * k2[5])
+            k4 = f(th + dt * k3[2], vx + dt * k3[3], vy + dt * k3[4], w + dt * k3[5])
+            px += s * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0])
+            py += s * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1])
+            th += s * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2])
+            vx += s * (k1[3] + 2.0 * (k2[3] + k3[3]) + k4[3])
+            vy += s * (k1[4] + 2.0 * (k2[4] + k3[4]) + k4[4])
+            w += s * (k1[5] + 2.0 * (k2[5] + k3[5]) + k4[5])
+            q0 += s * (k1[6] + 2.0 * (k2[6] + k3[6]) + k4[6])
+            q1 += s * (k1[7] + 2.0 * (k2[7] + k3[7]) + k4[7])
+            q2 += s * (k1[8] + 2.0 * (k2[8] + k3[8]) + k4[8])
+            q3 += s * (k1[9] + 2.0 * (k2[9] + k3[9]) + k4[9])
+            th = (th + PI) % TURN - PI
+        return [px, py, th, vx, vy, w, q0, q1, q2, q3]
     return run
 
 
@@ -367,7 +421,7 @@ def hand_one_wheel(model: Any) -> Run:
 HAND_WRITTEN: dict[str, Callable[[Any], Run]] = {
     'diff_drive': hand_diff_drive, 'diff_drive_slip': hand_diff_drive_slip,
     'car_like': hand_car_like, 'first_order': hand_first_order, 'unicycle': hand_unicycle,
-    'omni3': hand_holonomic, 'mecanum4': hand_holonomic, 'one_wheel': hand_one_wheel}
+    'omni3': hand_omni3, 'mecanum4': hand_mecanum4, 'one_wheel': hand_one_wheel}
 
 
 # --- measurement -----------------------------------------------------------------------------

@@ -174,3 +174,48 @@ def test_inverse_kinematics_through_the_wheel_servo_translates_without_rotating(
         sim.step()
     assert abs(sim.x[2]) < 1e-9  # heading unchanged
     np.testing.assert_allclose(robot.body_twist(sim.x), twist, atol=0.02 * 0.3)
+
+
+#: Configurations whose fused steppers take other branches: actuator, friction, saturation.
+FUSED_VARIANTS = [
+    ('omni3', {}), ('omni3', {'actuator': 'dc_motor', 'wheel_angles': (0.3, 2.2, 4.0)}),
+    ('omni3', {'torque': {'effort_limit': math.inf}, 'friction_x': 0.4, 'friction_yaw': 0.05}),
+    ('mecanum4', {}), ('mecanum4', {'actuator': 'dc_motor', 'roller_angle': 0.6}),
+    ('mecanum4', {'friction_x': 0.5, 'friction_y': 0.3, 'friction_yaw': 0.08})]
+
+
+@pytest.mark.parametrize('kind, params', FUSED_VARIANTS)
+@pytest.mark.parametrize('wrap', [False, True])
+def test_fused_steppers_give_the_reference_loops_doubles(kind, params, wrap):
+    robot = models.create(kind, **params)
+    assert robot.fused_stepper('rk4', wrap) is not None
+    assert robot.fused_stepper('euler', wrap) is None
+    rng = np.random.default_rng(5)
+    high = robot.input_limits()[1]
+    limits = np.where(np.isfinite(high), high, 0.5)  # unlimited torques: 1.5 × 0.5 N·m
+    advance = integrators.list_stepper(robot, 'rk4', wrap=wrap)
+    x = robot.moving_state((0.8, -0.4, -3.0)).tolist()
+    x[2] = -math.pi + 1e-3  # about to pass -π (at ω = -3 rad/s, within the first step)
+    y, turned = x, 0.0
+    for k in range(300):
+        # Saturated, then new values each step (a servo's), on and off the limits.
+        u = (1.5 * limits).tolist() if k < 100 else \
+            (rng.uniform(-1.5, 1.5, limits.size) * limits).tolist()
+        x, before = advance(x, u, DT), y[2]
+        y = integrators._rk4_list(robot.f_list, y, u, DT)
+        if wrap:
+            y[2] = models.wrap_angle(y[2])
+        assert x == y, f'step {k}'
+        turned = max(turned, abs(y[2] - before))
+    assert (turned > math.pi) == wrap  # yaw went past ±π: a wrap shows as a jump of 2π
+    assert np.ptp(np.array(y)[6:]) > 0.0  # the wheels turned apart
+
+
+@pytest.mark.parametrize('kind', ['mecanum4', 'omni3'])
+def test_motor_current_states_step_through_the_general_loop(kind):
+    robot = models.create(kind, actuator='dc_motor', motor={'armature_inductance': 1e-3})
+    assert robot.fused_stepper('rk4', True) is None  # the currents are states of their own
+    x = robot.moving_state((0.3, 0.2, 1.0), np.full(len(robot.input_names), 2.0)).tolist()
+    u = [2.0, -1.0, 3.0, 0.5][:len(robot.input_names)]
+    assert integrators.list_stepper(robot, 'rk4')(x, u, DT) == \
+        integrators._rk4_list(robot.f_list, x, u, DT)

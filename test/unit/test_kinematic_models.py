@@ -68,3 +68,17 @@ def test_commands_beyond_the_default_limits_are_saturated(kind):
     np.testing.assert_allclose(high, [1.0, 4.0])
     np.testing.assert_allclose(robot.body_twist(x, np.array([1e12, -1e12])), [1.0, 0.0, -4.0],
                                rtol=1e-6)
+
+
+@pytest.mark.parametrize('v', [1e308, -1e308, 5e-324, 1e-310, 0.7])
+def test_unicycle_fused_step_has_the_reference_doubles_at_the_ends_of_the_float_range(v):
+    # The middle stages' rates are summed as 4.0 * k: exact even where k + k overflows or k is
+    # subnormal, so the step is the reference RK4's there too.
+    robot = models.create('unicycle', max_linear_velocity=math.inf)
+    advance = integrators.list_stepper(robot, 'rk4', wrap=True)
+    for yaw in (0.3, -2.9, 1e-300):
+        for omega in (0.0, 2.5, -4.0):
+            x, u = [1.0, -2.0, yaw, 0.0, 0.0], [v, omega]
+            expected = integrators._rk4_list(robot.f_list, x, u, 1e-3)
+            expected[2] = models.wrap_angle(expected[2])
+            assert advance(x, u, 1e-3) == expected, (yaw, omega)

@@ -22,7 +22,8 @@ from typing import Any, cast, ClassVar, Sequence, TYPE_CHECKING, TypeVar
 import numpy as np
 
 from ._common import ActuatedParams, motor_field, torque_field, wheel_inertia_field
-from .base import BatchFunction, FloatArray, ListFunction, Model, WheeledModel
+from .base import (BatchFunction, FloatArray, fused_rk4, ListFunction, ListStep, Model,
+                   WheeledModel)
 from ..actuators import DCMotorParams, TorqueActuatorParams, WheelTorque
 from ..params import param
 
@@ -118,6 +119,54 @@ class HolonomicWheeledModel(WheeledModel[HP]):
             c, s = cos(yaw), sin(yaw)
             return [vx * c - vy * s, vx * s + vy * c, w, *accel, *wheels]
         return derivative
+
+    def fused_stepper(self, method: str, wrap: bool) -> ListStep | None:
+        """
+        RK4 written out (no actuator states): :meth:`_dynamics`' arithmetic in each stage.
+
+        The entries of J and M⁻¹ are constants of the step, the sums unrolled in the order of
+        :func:`_dot`; only yaw and the twist feed back; a torque that does not depend on the
+        wheel's rate (a torque source) is saturated once per step.
+        """
+        torque = self.actuator.wheel_torque_function()
+        if method != 'rk4' or torque is None:
+            return None
+        wheels = range(len(self.wheel_labels))
+        per_stage = self.actuator.torque_depends_on_speed
+        prelude = [', '.join(f'u{i}' for i in wheels) + ', = u']
+        if not per_stage:
+            prelude += [f'u{i} = torque(u{i}, 0.0)' for i in wheels]
+        p, (dx, dy, dw) = self.params, self._body_friction
+        constants = {f'j{i}_{c}': self._j[i][c] for i in wheels for c in range(3)}
+        constants.update({f'minv{r}{c}': self._m_inv[r][c] for r in range(3) for c in range(3)})
+        constants.update(m=p.mass, beta=p.viscous_friction, dx=dx, dy=dy, dw=dw, torque=torque,
+                         cos=math.cos, sin=math.sin)
+        return fused_rk4(
+            ('px', 'py', 'yaw', 'vx', 'vy', 'wz', *(f'angle{i}_' for i in wheels)),
+            ('vx{k} * c{k} - vy{k} * s{k}', 'vx{k} * s{k} + vy{k} * c{k}', 'wz{k}', 'a0_{k}',
+             'a1_{k}', 'a2_{k}', *(f'rate{i}_{{k}}' for i in wheels)), (2, 3, 4, 5),
+            self._fused_stage(per_stage), constants, self.wrapped_indices if wrap else (),
+            prelude)
+
+    def _fused_stage(self, per_stage: bool) -> list[str]:
+        """
+        Return the source of one stage {k} of :meth:`fused_stepper` (see ``fused_rk4``).
+
+        Wheel i's rate is ``rate{i}_{k}`` and its input ``u{i}`` (the torque itself unless
+        ``per_stage``); J's entries are ``j{i}_{c}``, M⁻¹'s ``minv{r}{c}``.
+        """
+        wheels = range(len(self.wheel_labels))
+        drive = 'torque(u{i}, rate{i}_{{k}})' if per_stage else 'u{i}'
+        return [*(f'rate{i}_{{k}} = j{i}_0 * vx{{k}} + j{i}_1 * vy{{k}} + j{i}_2 * wz{{k}}'
+                  for i in wheels),
+                *(f'n{i} = {drive.format(i=i)} - beta * rate{i}_{{k}}' for i in wheels),
+                *(f'f{c} = ' + ' + '.join(f'j{i}_{c} * n{i}' for i in wheels) for c in range(3)),
+                # (m ω) v, as the derivative's m * w * v; -(m ω) is its (-m) ω exactly.
+                'mw = m * wz{k}',
+                'f0 = f0 + (mw * vy{k} - dx * vx{k})', 'f1 = f1 + (-mw * vx{k} - dy * vy{k})',
+                'f2 = f2 - dw * wz{k}',
+                *(f'a{r}_{{k}} = minv{r}0 * f0 + minv{r}1 * f1 + minv{r}2 * f2' for r in range(3)),
+                'c{k}, s{k} = cos(yaw{k}), sin(yaw{k})']
 
     @classmethod
     def batch_dynamics(cls, models: Sequence[Model[Any]]) -> BatchFunction:

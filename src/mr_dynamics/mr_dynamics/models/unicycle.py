@@ -102,7 +102,9 @@ class Unicycle(DifferentialWheels, ClosureDynamics, Model[UnicycleParams]):
         All but the x and y rates depend on the input alone (the yaw and wheel-angle steps,
         the stages' yaw offsets): they are computed for the input last seen and reused while
         the same input objects come back, as a held command's do. Identity, not equality, so
-        that a reused value is exactly that input's.
+        that a reused value is exactly that input's. The two middle stages have the same yaw,
+        so the same rates k: ``2.0 * (k + k)`` is ``4.0 * k`` exactly (powers of two scale
+        without rounding), one cos and one sin fewer.
         """
         if method != 'rk4':
             return None
@@ -129,10 +131,8 @@ class Unicycle(DifferentialWheels, ClosureDynamics, Model[UnicycleParams]):
             _, _, _, v, half_turn, full_turn, sixth, d_yaw, d_left, d_right = terms
             px, py, yaw, left, right = x
             mid, end, yaw_next = yaw + half_turn, yaw + full_turn, yaw + d_yaw
-            return [px + sixth * (v * cos(yaw) + 2.0 * (v * cos(mid) + v * cos(mid))
-                                  + v * cos(end)),
-                    py + sixth * (v * sin(yaw) + 2.0 * (v * sin(mid) + v * sin(mid))
-                                  + v * sin(end)),
+            return [px + sixth * (v * cos(yaw) + 4.0 * (v * cos(mid)) + v * cos(end)),
+                    py + sixth * (v * sin(yaw) + 4.0 * (v * sin(mid)) + v * sin(end)),
                     (yaw_next + pi) % turn - pi if wrap else yaw_next,
                     left + d_left, right + d_right]
         return advance
