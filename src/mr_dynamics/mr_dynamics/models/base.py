@@ -450,6 +450,13 @@ class DifferentialWheels:
         w_l, w_r = float(wheel_speeds[0]), float(wheel_speeds[1])
         return 0.5 * r * (w_l + w_r), 0.0, 0.5 * r * (w_r - w_l) / a
 
+    def odometry_increment(self: TwoWheelGeometry, previous: FloatArray | Sequence[float],
+                           current: FloatArray | Sequence[float]) -> tuple[float, float, float]:
+        """Forward kinematics of the wheel-angle increments (written out: odometry rate)."""
+        r, a = self.params.wheel_radius, self.half_track
+        d_l, d_r = float(current[0] - previous[0]), float(current[1] - previous[1])
+        return 0.5 * r * (d_l + d_r), 0.0, 0.5 * r * (d_r - d_l) / a
+
     def inverse_kinematics(self: TwoWheelGeometry, twist: Sequence[float]) -> FloatArray:
         """Wheel rates (left, right) [rad/s] for the body twist (vx, vy, ω); vy is ignored."""
         r, a = self.params.wheel_radius, self.half_track
