@@ -209,7 +209,7 @@ def test_the_input_in_force_outlives_the_history_window():
     predictor = StatePredictor(model, delay_ns=MS, history_ns=50 * MS)
     for k in range(200):
         predictor.record(k * MS, np.array([k, k], dtype=float))
-    assert not predictor.input_at(10 * MS).any()  # older entries are gone ...
+    assert not any(predictor.input_at(10 * MS))  # older entries are gone ...
     assert predictor.input_at(152 * MS)[0] == 151  # ... the window is kept
     predictor.record(400 * MS, np.array([1.0, 1.0]))  # after a silence longer than the window
     assert predictor.input_at(300 * MS)[0] == 199  # the last command is still the one in force
@@ -221,7 +221,7 @@ def test_reset_forgets_the_state_and_the_inputs():
     predictor.measure(model.default_state(), 10 * MS)
     predictor.record(10 * MS, np.array([1.0, 1.0]))
     predictor.reset()
-    assert predictor.x is None and not predictor.input_at(20 * MS).any()
+    assert predictor.x is None and not any(predictor.input_at(20 * MS))
     with pytest.raises(ValueError, match='no measured state'):
         predictor.predict(20 * MS)
 

@@ -94,8 +94,8 @@ def test_saturation_scales_inputs_together_and_freezes_the_integrator():
     u = controller.compute(x, np.array([2.0, 0.0, 1.0]), np.zeros(3), 1e-3)
     assert controller.saturated and np.max(np.abs(u)) == pytest.approx(0.2)
     free = controller.inputs_for_rate(x, 20.0 * np.array([2.0, 0.0, 1.0]))
-    np.testing.assert_allclose(u / u[1], free / free[1])  # same direction: curvature kept
-    assert not controller.integral.any()
+    np.testing.assert_allclose(np.divide(u, u[1]), np.divide(free, free[1]))  # curvature kept
+    assert not any(controller.integral)
 
 
 def test_limits_clamp_velocity_and_rate():
@@ -104,10 +104,58 @@ def test_limits_clamp_velocity_and_rate():
                                 AxisLimits(max_velocity=1.0, min_velocity=-0.5)])
     for _ in range(1000):
         reference.update([0.5, 0.2, -3.0], 1e-3)
-    assert reference.value.tolist() == pytest.approx([0.3, 0.2, -0.5])
+    assert reference.value == pytest.approx([0.3, 0.2, -0.5])
     reference.update([0.0, 0.0, 0.0], 0.01)
     assert reference.value[0] == pytest.approx(0.3 - 0.02)  # decelerating at 2 m/s²
     assert math.isinf(AxisLimits().rate_limit(0.0, 1.0))
+
+
+def test_bounds_fill_in_what_an_unset_limit_means():
+    assert AxisLimits().bounds() == (-math.inf, math.inf, math.inf, math.inf)
+    assert AxisLimits(max_velocity=1.0, min_velocity=-0.5, max_acceleration=2.0).bounds() == \
+        (-0.5, 1.0, 2.0, 2.0)  # deceleration unset: the acceleration limit
+    assert AxisLimits(max_velocity=1.0, max_deceleration=3.0).bounds() == \
+        (-1.0, 1.0, math.inf, 3.0)  # min_velocity unset: -max_velocity
+
+
+@pytest.mark.parametrize('kind', [k for k in models.KINDS if not models.create(k).balancing])
+def test_the_law_takes_lists_or_arrays_and_gives_the_same_plain_floats(kind):
+    """The per-tick path is float arithmetic: lists in (the bridge's), floats out, as on arrays."""
+    model = models.create(kind)
+    on_lists, on_arrays = controller_for(model), controller_for(model)
+    x = model.moving_state((0.3, 0.1, 0.4))
+    reference, rate = [0.35, 0.05, 0.3], [0.0, 0.0, 0.0]
+    for tick in range(5):
+        u = on_lists.compute(x.tolist(), reference, rate, 1e-3, fresh_matrix=tick == 0)
+        expected = on_arrays.compute(x, np.array(reference), np.array(rate), 1e-3,
+                                     fresh_matrix=tick == 0)
+        assert u == expected and all(type(v) is float for v in u), tick
+        x = model.wrap(integrators.step(model, x, u, 1e-3))
+    assert on_lists.integral == on_arrays.integral
+
+
+def test_the_pseudo_inverse_is_redone_only_when_the_map_changes():
+    """The diff drive's map is the same at every state (to rounding), car_like's steers."""
+    diff = controller_for(models.create('diff_drive'))
+    diff.update_matrix(diff.model.moving_state((0.3, 0.0, 0.4)))
+    first = diff.inverse_map
+    moved = diff.model.moving_state((-0.5, 0.0, -1.0))
+    diff.update_matrix(moved)
+    assert diff.inverse_map is first  # kept: no SVD
+    a, _ = diff.affine(moved)
+    np.testing.assert_allclose(first, np.linalg.pinv(a[diff.rate_rows][:, diff.drive_inputs]),
+                               rtol=1e-12)
+    car = models.create('car_like')
+    controller = controller_for(car)
+    x = car.moving_state((0.5, 0.0, 0.0))
+    controller.update_matrix(x)
+    straight = controller.inverse_map
+    x[car.state_names.index('steering_angle')] = 0.3
+    controller.update_matrix(x)
+    a, _ = controller.affine(x)
+    steered = np.linalg.pinv(a[controller.rate_rows][:, controller.drive_inputs])
+    np.testing.assert_allclose(controller.inverse_map, steered, rtol=1e-12)
+    assert not np.allclose(steered, straight)
 
 
 def test_default_gain_is_bounded_by_the_actuators():

@@ -312,35 +312,35 @@ class StatePredictor:
     The measured state is advanced by replaying the inputs sent (each applied ``delay_ns``
     after sending) through the model, in steps of at most 1 ms. ``history_ns`` is the longest
     prediction (the bridge's state_time_tolerance plus the transport delay); inputs sent
-    longer ago are forgotten, but for the one still in force.
+    longer ago are forgotten, but for the one still in force. States are plain lists of floats.
     """
 
     def __init__(self, model: Model[Any], delay_ns: int, history_ns: int) -> None:
-        self._advance = integrators.model_stepper(model, 'rk4')
-        self._zero = np.zeros(len(model.input_names))
+        self._advance = integrators.list_stepper(model, 'rk4')
+        self._zero = [0.0] * len(model.input_names)
         self.delay_ns = delay_ns
         self.history_ns = history_ns
         self.reset()
 
     def reset(self) -> None:
         """Forget the state and the inputs sent (a new timeline)."""
-        self.x: FloatArray | None = None
+        self.x: list[float] | None = None
         self.x_ns = 0          # time of x [ns]
         self.measured_ns = 0   # stamp of the last measured state [ns]
-        self._sent: deque[tuple[int, FloatArray]] = deque()
+        self._sent: deque[tuple[int, Sequence[float]]] = deque()
 
-    def measure(self, x: Sequence[float], stamp_ns: int) -> None:
-        """Take a measured state (robot_state) and its stamp [ns]."""
-        self.x = np.array(x, dtype=float)
+    def measure(self, x: Sequence[float] | FloatArray, stamp_ns: int) -> None:
+        """Take a measured state (robot_state, or the host's) and its stamp [ns]."""
+        self.x = np.asarray(x, dtype=float).tolist()
         self.x_ns = self.measured_ns = stamp_ns
 
-    def record(self, sent_ns: int, u: FloatArray) -> None:
+    def record(self, sent_ns: int, u: Sequence[float]) -> None:
         """Remember an input sent at ``sent_ns``."""
         self._sent.append((sent_ns, u))
         while len(self._sent) > 1 and self._sent[1][0] <= sent_ns - self.history_ns:
             self._sent.popleft()
 
-    def input_at(self, t_ns: int) -> FloatArray:
+    def input_at(self, t_ns: int) -> Sequence[float]:
         """Return the input applied at ``t_ns``: the last sent before t - delay, else zero."""
         due = t_ns - self.delay_ns
         for sent_ns, u in reversed(self._sent):
@@ -348,7 +348,7 @@ class StatePredictor:
                 return u
         return self._zero
 
-    def predict(self, now_ns: int) -> FloatArray:
+    def predict(self, now_ns: int) -> list[float]:
         """Return the state at ``now_ns``, at most ``history_ns`` after the measured one."""
         if self.x is None:
             raise ValueError('predict: no measured state yet')
@@ -357,7 +357,8 @@ class StatePredictor:
                              f'after the state at {self.x_ns} ns')
         while self.x_ns < now_ns:
             dt_ns = min(now_ns - self.x_ns, PREDICTION_STEP_NS)
-            self.x = self._advance(self.x, self.input_at(self.x_ns), dt_ns * 1e-9)
+            u = [float(v) for v in self.input_at(self.x_ns)]
+            self.x = self._advance(self.x, u, dt_ns * 1e-9)
             self.x_ns += dt_ns
         return self.x
 

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any, Callable, cast, Protocol, Sequence
+from typing import Any, Callable, cast, Protocol, Sequence, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -30,6 +30,13 @@ import numpy.typing as npt
 from .models.base import FloatArray, Model
 
 AXES = ('linear.x', 'linear.y', 'angular.z')
+
+Floats = Union[FloatArray, Sequence[float]]
+"""A state, twist or input vector: an array, or plain floats (the per-tick path's lists)."""
+
+MAP_TOLERANCE = 1e-12
+"""Relative change of the effort-to-twist-rate map A below which its pseudo-inverse is reused
+(rounding: A of the diff drive is the same at every state, to a few ulp)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -43,48 +50,77 @@ class AxisLimits:
 
     def clamp_velocity(self, value: float) -> float:
         """``value`` within [min_velocity, max_velocity]."""
-        high = self.max_velocity
-        low = -high if math.isnan(self.min_velocity) else self.min_velocity
-        if not math.isnan(high):
-            value = min(value, high)
-        if not math.isnan(low):
-            value = max(value, low)
-        return value
+        low, high, _, _ = self.bounds()
+        return max(min(value, high), low)
 
     def rate_limit(self, current: float, target: float) -> float:
         """Largest allowed |d/dt| moving from ``current`` toward ``target`` (inf: none)."""
-        slowing = abs(target) < abs(current) or target * current < 0.0
-        limit = self.max_deceleration if slowing else self.max_acceleration
-        if slowing and math.isnan(limit):
-            limit = self.max_acceleration
-        return math.inf if math.isnan(limit) else limit
+        _, _, acceleration, deceleration = self.bounds()
+        return deceleration if _slowing(current, target) else acceleration
+
+    def bounds(self) -> tuple[float, float, float, float]:
+        """
+        Return the limits with the unset ones filled in: (low, high, speeding-up, slowing-down).
+
+        That is the lowest and highest velocity and the acceleration and deceleration limits,
+        an unset limit as ±inf (what the NaN defaults mean).
+        """
+        high = self.max_velocity
+        low = -high if math.isnan(self.min_velocity) else self.min_velocity
+        deceleration = (self.max_acceleration if math.isnan(self.max_deceleration)
+                        else self.max_deceleration)
+        return (-math.inf if math.isnan(low) else low, math.inf if math.isnan(high) else high,
+                _or_inf(self.max_acceleration), _or_inf(deceleration))
+
+
+def _or_inf(limit: float) -> float:
+    return math.inf if math.isnan(limit) else limit
+
+
+def _slowing(current: float, target: float) -> bool:
+    """Whether moving from ``current`` to ``target`` slows down (toward zero, or reversing)."""
+    return abs(target) < abs(current) or target * current < 0.0
 
 
 class TwistReference:
-    """The reference twist: follows the commanded one within velocity and acceleration limits."""
+    """
+    The reference twist: follows the commanded one within velocity and acceleration limits.
+
+    ``value`` [m/s, m/s, rad/s] and ``rate`` (its d/dt) are plain lists of floats.
+    """
 
     def __init__(self, limits: Sequence[AxisLimits]) -> None:
         self.limits = tuple(limits)
-        self.value = np.zeros(3)
-        self.rate = np.zeros(3)
+        self._bounds = [lim.bounds() for lim in self.limits]
+        self.value = [0.0, 0.0, 0.0]
+        self.rate = [0.0, 0.0, 0.0]
 
     def reset(self, twist: Sequence[float]) -> None:
         """Start from ``twist`` (e.g. the robot's current one) at rest rate."""
-        self.value = np.array(twist, dtype=float)
-        self.rate = np.zeros(3)
+        self.value = [float(v) for v in twist]
+        self.rate = [0.0, 0.0, 0.0]
 
     def update(self, target: Sequence[float], dt: float) -> None:
         """Advance ``dt`` [s] toward ``target``; ``rate`` is the feed-forward d(ref)/dt."""
-        for i, limits in enumerate(self.limits):
-            goal = limits.clamp_velocity(float(target[i]))
-            gap = goal - self.value[i]
-            max_rate = limits.rate_limit(self.value[i], goal)
-            if math.isinf(max_rate) or abs(gap) <= max_rate * dt:
-                self.rate[i] = 0.0 if math.isinf(max_rate) else gap / dt
-                self.value[i] = goal
+        value, rate = self.value, self.rate
+        for i, ((low, high, acceleration, deceleration), goal, current) in enumerate(
+                zip(self._bounds, target, value)):
+            goal = min(float(goal), high)
+            if goal < low:
+                goal = low
+            gap = goal - current
+            # (inline: this runs three times per control tick)
+            slowing = abs(goal) < abs(current) or goal * current < 0.0
+            max_rate = deceleration if slowing else acceleration
+            if max_rate == math.inf:
+                rate[i] = 0.0
+                value[i] = goal
+            elif abs(gap) <= max_rate * dt:
+                rate[i] = gap / dt
+                value[i] = goal
             else:
-                self.rate[i] = math.copysign(max_rate, gap)
-                self.value[i] += self.rate[i] * dt
+                rate[i] = step = math.copysign(max_rate, gap)
+                value[i] = current + step * dt
 
 
 class Steerable(Protocol):
@@ -108,7 +144,13 @@ def control_model(model: Model[Any]) -> tuple[Model[Any], list[int]]:
 
 
 class InverseDynamicsController:
-    """Wheel inputs that make the robot track a body-twist reference (see module docstring)."""
+    """
+    Wheel inputs that make the robot track a body-twist reference (see module docstring).
+
+    The per-tick path (:meth:`compute`, :meth:`inputs_for_rate`) is plain float arithmetic: it
+    takes sequences (lists or arrays) and returns lists. numpy serves the re-linearisation
+    (:meth:`update_matrix`), which callers run at their state rate, not at every tick.
+    """
 
     def __init__(self, model: Model[Any], gains: Sequence[float],
                  integral_gains: Sequence[float]) -> None:
@@ -118,10 +160,12 @@ class InverseDynamicsController:
         self.integral_gains = np.array(integral_gains, dtype=float)
         self.kinematic = model.kinematic  # the inputs are the twist
         self.low, self.high = model.input_limits()
-        self.integral = np.zeros(3)
+        self.integral = [0.0, 0.0, 0.0]
         self.saturated = False
         self.unreachable = False
         self._pinv: npt.NDArray[np.floating[Any]] | None = None
+        self._pinv_rows: list[list[float]] = []
+        self._pinv_of: list[list[float]] = []  # the map _pinv is the pseudo-inverse of
         # Car-like robots steer: the yaw rate goes to the steering command through the bicycle
         # geometry, the affine inverse only drives the speed with the remaining inputs.
         self.steering = model.steering_input
@@ -133,6 +177,15 @@ class InverseDynamicsController:
         self.rate_rows = self.controllable.copy()
         if self.steering is not None:
             self.rate_rows[2] = False
+        # The same numbers as plain floats, for the per-tick arithmetic.
+        self._axes = list(zip(self.controllable.astype(float).tolist(), self.gains.tolist(),
+                              self.integral_gains.tolist()))
+        self._rows = [axis for axis in range(3) if self.rate_rows[axis]]
+        #: The inverted model's states are the robot's own (no no-slip equivalent).
+        self._same_state = self._indices == list(range(len(model.state_names)))
+        self._zero_effort = [0.0] * len(self.inverse.input_names)
+        self._input_limits = list(zip(self.low.tolist(), self.high.tolist()))
+        self._drive_limits = [self._input_limits[i] for i in self.drive_inputs]
 
     def _controllable_axes(self) -> npt.NDArray[np.bool_]:
         if self.kinematic or self.steering is not None:
@@ -140,36 +193,57 @@ class InverseDynamicsController:
         a, _ = self.affine(self.inverse.default_state())
         return np.asarray(np.any(np.abs(a) > 1e-12, axis=1))
 
-    def inverse_state(self, x: FloatArray) -> FloatArray:
+    def inverse_state(self, x: Floats) -> list[float]:
         """Return the state of the inverted model that corresponds to the robot state ``x``."""
-        return np.asarray(x, dtype=float)[self._indices]
+        if self._same_state:
+            return x if isinstance(x, list) else [float(v) for v in x]
+        return [float(x[i]) for i in self._indices]
 
-    def affine(self, x: FloatArray) -> tuple[FloatArray, FloatArray]:
+    def affine(self, x: Floats) -> tuple[FloatArray, FloatArray]:
         """Return (A, c): twist_rate_for_effort(x, e) = A e + c at the inverse's state ``x``."""
         n = len(self.inverse.input_names)
         zero = np.zeros(n)
-        c = np.array(self.inverse.twist_rate_for_effort(x, zero))
+        c = np.array(self.inverse.twist_rate_for_effort(_as_vector(x), zero))
         columns = []
         for i in range(n):
             probe = zero.copy()
             probe[i] = 1.0
-            columns.append(np.array(self.inverse.twist_rate_for_effort(x, probe)) - c)
+            columns.append(np.array(self.inverse.twist_rate_for_effort(_as_vector(x), probe)) - c)
         return np.column_stack(columns), c
 
     def reset(self) -> None:
         """Clear the integrator."""
-        self.integral = np.zeros(3)
+        self.integral = [0.0, 0.0, 0.0]
 
-    def update_matrix(self, x: FloatArray) -> None:
+    def _drive_map(self, xi: list[float]) -> list[list[float]]:
+        """Return A's rate rows × drive inputs at the inverse's state ``xi``, in plain floats."""
+        zero = self._zero_effort
+        state, twist_rate = _as_vector(xi), self.inverse.twist_rate_for_effort
+        c = twist_rate(state, _as_vector(zero))
+        columns = []
+        for i in self.drive_inputs:
+            probe = list(zero)
+            probe[i] = 1.0
+            pushed = twist_rate(state, _as_vector(probe))
+            columns.append([pushed[axis] - c[axis] for axis in self._rows])
+        return [list(row) for row in zip(*columns)]
+
+    def update_matrix(self, x: Floats) -> None:
         """
         Re-linearise at the robot state ``x``: cache the pseudo-inverse of A.
 
         A is the effort-to-twist-rate map. It depends on the state only through the geometry
         (not at all for the diff drive), so callers refresh it when a new measured state
-        arrives, not at every tick.
+        arrives, not at every tick. The pseudo-inverse is kept while A stays within
+        MAP_TOLERANCE (relative) of the A it was computed for: a change of A by rounding alone
+        does not cost an SVD.
         """
-        a, _ = self.affine(self.inverse_state(x))
-        self._pinv = np.linalg.pinv(a[self.rate_rows][:, self.drive_inputs])
+        a = self._drive_map(self.inverse_state(x))
+        if self._pinv is None or not _within(a, self._pinv_of, MAP_TOLERANCE):
+            self._pinv = np.linalg.pinv(np.array(a, dtype=float).reshape(
+                len(self._rows), len(self.drive_inputs)))
+            self._pinv_rows = self._pinv.tolist()
+            self._pinv_of = a
 
     @property
     def inverse_map(self) -> FloatArray:
@@ -179,8 +253,8 @@ class InverseDynamicsController:
         inverse: FloatArray = np.asarray(self._pinv, dtype=float)
         return inverse
 
-    def inputs_for_rate(self, x: FloatArray, rate: Sequence[float],
-                        fresh_matrix: bool = True) -> FloatArray:
+    def inputs_for_rate(self, x: Floats, rate: Floats,
+                        fresh_matrix: bool = True) -> list[float]:
         """
         Minimum-norm efforts giving twist rate ``rate`` on the controllable axes, as inputs.
 
@@ -189,22 +263,26 @@ class InverseDynamicsController:
         """
         if fresh_matrix or self._pinv is None:
             self.update_matrix(x)
-        assert self._pinv is not None
-        xi = self.inverse_state(x)
-        effort = np.zeros(len(self.inverse.input_names))
-        c = np.array(self.inverse.twist_rate_for_effort(xi, effort))
-        effort[self.drive_inputs] = self._pinv @ (np.asarray(rate, dtype=float) - c)[
-            self.rate_rows]
-        return self.model.inputs_for_effort(x, effort)
+        drift = self.inverse.twist_rate_for_effort(_as_vector(self.inverse_state(x)),
+                                                   _as_vector(self._zero_effort))
+        wanted = [float(rate[axis]) - drift[axis] for axis in self._rows]
+        effort = list(self._zero_effort)
+        for i, row in zip(self.drive_inputs, self._pinv_rows):
+            effort[i] = _dot(row, wanted)
+        inputs: list[float] = self.model.inputs_for_effort(_as_vector(x),
+                                                           _as_vector(effort)).tolist()
+        return inputs
 
-    def compute(self, x: FloatArray, reference: FloatArray, reference_rate: FloatArray,
-                dt: float, fresh_matrix: bool = True) -> FloatArray:
+    def compute(self, x: Floats, reference: Floats, reference_rate: Floats, dt: float,
+                fresh_matrix: bool = True) -> list[float]:
         """Saturated inputs for state ``x``, reference twist and its rate; dt for the integral."""
         if self.kinematic:
-            return np.clip(reference[[0, 2]], self.low, self.high)
-        twist = np.array(self.model.body_twist(x))
-        error = (reference - twist) * self.controllable
-        rate = reference_rate + self.gains * error + self.integral_gains * self.integral
+            return [min(max(float(reference[axis]), low), high)
+                    for axis, (low, high) in zip((0, 2), self._input_limits)]
+        twist = self.model.body_twist(_as_vector(x))
+        error = [(r - t) * on for r, t, (on, _, _) in zip(reference, twist, self._axes)]
+        rate = [r + gain * e + integral_gain * i for r, e, i, (_, gain, integral_gain)
+                in zip(reference_rate, error, self.integral, self._axes)]
         u = self.inputs_for_rate(x, rate, fresh_matrix)
         if self.steering is not None:
             u[self.steering], reachable = cast(Steerable, self.model).steering_command_for(
@@ -212,21 +290,46 @@ class InverseDynamicsController:
             self.unreachable = not reachable
             error[2] = 0.0  # the yaw rate is steered open loop
         drive = self.drive_inputs
-        scale = _common_scale(u[drive], self.low[drive], self.high[drive])
+        scale = _common_scale([u[i] for i in drive], self._drive_limits)
         self.saturated = scale < 1.0
         # Conditional integration: the integral corrects steady-state errors only; during a
         # reference ramp the feed-forward acts, and while saturated it would wind up.
-        settled = not np.any(reference_rate)
+        settled = not any(reference_rate)
         if settled and not self.saturated:
-            self.integral += error * dt
-        u[drive] *= scale
+            self.integral = [i + e * dt for i, e in zip(self.integral, error)]
+        for i in drive:
+            u[i] *= scale
         return u
 
 
-def _common_scale(u: FloatArray, low: FloatArray, high: FloatArray) -> float:
-    """Largest s <= 1 with s·u within [low, high] (limits symmetric about zero)."""
+def _as_vector(values: Floats) -> FloatArray:
+    """
+    Return ``values`` unchanged, typed as the models' methods declare their vectors.
+
+    Those methods read a vector element by element, so plain floats go in without a conversion
+    to an array (the per-tick path's point).
+    """
+    return cast(FloatArray, values)
+
+
+def _within(a: list[list[float]], b: list[list[float]], tolerance: float) -> bool:
+    """Whether matrices ``a`` and ``b`` differ by at most ``tolerance`` × b's largest entry."""
+    bound = tolerance * max((abs(v) for row in b for v in row), default=0.0)
+    return all(abs(p - q) <= bound for row_a, row_b in zip(a, b) for p, q in zip(row_a, row_b))
+
+
+def _dot(row: Sequence[float], values: Sequence[float]) -> float:
+    """Return the dot product of two sequences of floats, summed in order."""
+    total = 0.0
+    for a, b in zip(row, values):
+        total += a * b
+    return total
+
+
+def _common_scale(u: Sequence[float], limits: Sequence[tuple[float, float]]) -> float:
+    """Largest s <= 1 with s·u within the (low, high) limits (symmetric about zero)."""
     scale = 1.0
-    for ui, lo, hi in zip(u, low, high):
+    for ui, (lo, hi) in zip(u, limits):
         bound = hi if ui > 0 else -lo
         if abs(ui) > bound:
             scale = min(scale, bound / abs(ui))

@@ -27,6 +27,7 @@ from ..ros.runner import run
 ABSURD = 1e3  # |cmd_vel| components beyond this [m/s, rad/s] are rejected as garbage
 STOPPED = 1e-3  # below this |twist| the robot counts as stopped [m/s, rad/s]
 GRAPH_CHECK_PERIOD = 1.0  # cmd_vel publishers' types are checked this often [s, wall time]
+STOP = (0.0, 0.0, 0.0)  # the twist target without a fresh cmd_vel [m/s, m/s, rad/s]
 
 
 class Host(Protocol):
@@ -83,9 +84,11 @@ class CmdVelBridge(Node):
             raise ValueError(f'command_interface = {self.interface!r}: must be effort, or '
                              'velocity for a kind with inverse_kinematics (diff drives, omni3, '
                              'mecanum4)')
-        self._target = np.zeros(3)
+        #: 1.0 on the twist axes the controller commands, 0.0 on the others.
+        self._controllable = [float(on) for on in self.controller.controllable]
+        self._target = [0.0, 0.0, 0.0]
         self._cmd_ns: int | None = None
-        self._u = np.zeros(len(model.input_names))
+        self._u: list[float] = [0.0] * len(model.input_names)
         self._active = False
         self._new_state = True
         self._last_warned: dict[str, float] = {}
@@ -176,7 +179,7 @@ class CmdVelBridge(Node):
             self._warn(f'rejected cmd_vel: stamp = {stamp_ns / 1e9:.3f} s is older than '
                        f'cmd_vel_timeout at {now / 1e9:.3f} s (stamps must be in sim time)')
             return
-        self._target = np.array(list(values.values())) * self.controller.controllable
+        self._target = [v * on for v, on in zip(values.values(), self._controllable)]
         for axis, commanded, limited, unit in bridge.clipped(self._target,
                                                              self.reference.limits):
             self._warn(f'cmd_vel {axis} = {commanded:g} {unit}: clipped to {limited:.4g} {unit} '
@@ -239,9 +242,9 @@ class CmdVelBridge(Node):
         if self._cmd_ns is not None:
             self._cmd_ns += jump.jumped_to_ns - (jump.jumped_from_ns or 0)
         self.predictor.reset()
-        self.reference.reset(np.zeros(3))
+        self.reference.reset(STOP)
         self.controller.reset()
-        self._u = np.zeros(len(self.model.input_names))
+        self._u = [0.0] * len(self.model.input_names)
         self._active, self._new_state = False, True
         publishers = self.count_publishers('/clock') if self.sim_time else 0
         self._warn(bridge.jump_message(jump, publishers), info=not jump.repeated_jump)
@@ -277,18 +280,17 @@ class CmdVelBridge(Node):
         if not self._on_timeline(now) or dt <= 0.0:
             return
         x = self.predictor.predict(now) if self.interface == 'effort' else self.predictor.x
-        twist = np.array(self.model.body_twist(x, self._u if self.model.kinematic else None))
+        twist = self.model.body_twist(x, self._u if self.model.kinematic else None)
         if (fresh or self.model.balancing) and not self._active:  # (re)start from here
-            self.reference.reset(twist * self.controller.controllable)
+            self.reference.reset([t * on for t, on in zip(twist, self._controllable)])
             self.controller.reset()
             self._active = True
         if not self._active:
             return
-        target = self._target if fresh else np.zeros(3)
-        self.reference.update(target, dt)
-        if not (fresh or self.model.balancing) and not self.reference.value.any() and \
-                np.all(np.abs(twist) < STOPPED):
-            self._u = np.zeros(len(self.model.input_names))
+        self.reference.update(self._target if fresh else STOP, dt)
+        if not (fresh or self.model.balancing) and not any(self.reference.value) and \
+                all(abs(t) < STOPPED for t in twist):
+            self._u = [0.0] * len(self.model.input_names)
             # One last zero command, then stop commanding.
             self._publish_velocity(now) if self.interface == 'velocity' else self._publish(now)
             self._active = False
@@ -296,8 +298,9 @@ class CmdVelBridge(Node):
         if self.interface == 'velocity':
             self._publish_velocity(now)
             return
-        self._u = self.controller.compute(x, self.reference.value, self.reference.rate, dt,
-                                          fresh_matrix=self._new_state)
+        u = self.controller.compute(x, self.reference.value, self.reference.rate, dt,
+                                    fresh_matrix=self._new_state)
+        self._u = [float(v) for v in u]
         self._new_state = False
         if self.controller.unreachable:
             self._warn(f'cmd_vel: angular.z = {self.reference.value[2]:.3f} rad/s is not '
@@ -308,13 +311,13 @@ class CmdVelBridge(Node):
             out = TwistStamped()
             out.header.stamp.sec, out.header.stamp.nanosec = divmod(now, 1_000_000_000)
             out.twist.linear.x, out.twist.linear.y, out.twist.angular.z = \
-                (float(v) for v in self.reference.value)
+                self.reference.value
             self._pub_limited.publish(out)
 
     def _brake(self) -> None:
         """One zero command, stamped zero ("now" for the simulator, whatever its timeline)."""
-        self._u = np.zeros(len(self.model.input_names))
-        self.reference.reset(np.zeros(3))
+        self._u = [0.0] * len(self.model.input_names)
+        self.reference.reset(STOP)
         self._active = False
         if self.interface == 'velocity':
             self._publish_velocity(self.timeline.now_ns, stamped=False)
@@ -338,7 +341,7 @@ class CmdVelBridge(Node):
         if self.host is not None:
             self.host.apply_input(self._u)
             return
-        msg = WheelCommand(mode=self.mode, values=self._u.tolist())
+        msg = WheelCommand(mode=self.mode, values=self._u)
         msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(now_ns if stamped else 0,
                                                                 1_000_000_000)
         self._pub.publish(msg)
