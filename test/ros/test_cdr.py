@@ -23,11 +23,13 @@ from typing import Any
 
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import TransformStamped
+from mr_dynamics_msgs.msg import WheelCommand
 import numpy as np
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from rosidl_parser.definition import AbstractString, Array, BasicType, NamespacedType
+from std_msgs.msg import Header
 from tf2_msgs.msg import TFMessage
 
 from mr_dynamics import config, models, snapshot
@@ -154,6 +156,8 @@ def simulator_outputs(sim: Simulation, odom_frame: str, base_frame: str,
                                                      [0.0] * 6), stamp, *truth_pose, *truth_twist)
     efforts = snapshot.wheel_efforts(sim, u)
     snap = snapshot.take(sim)
+    names = sim.command_names()
+    mode = WheelCommand.VOLTAGE if model.actuator_kind == 'dc_motor' else WheelCommand.EFFORT
     odom_encoder = cdr.OdometryEncoder(odom_frame, base_frame,
                                        conv.diagonal_covariance(POSE_DIAGONAL),
                                        conv.diagonal_covariance(TWIST_DIAGONAL))
@@ -171,6 +175,9 @@ def simulator_outputs(sim: Simulation, odom_frame: str, base_frame: str,
         (conv.robot_state(snap, world_frame, base_frame), state_encoder.encode(snap)),
         (truth, cdr.OdometryEncoder(world_frame, base_frame).encode(t, *truth_pose,
                                                                     *truth_twist)),
+        (WheelCommand(header=Header(stamp=stamp), mode=mode, joint_names=list(names),
+                      values=sim.command.tolist()),
+         cdr.WheelCommandEncoder(mode, names).encode(t, sim.command.tolist())),
     ]
 
 
@@ -292,6 +299,9 @@ def test_two_transforms_in_one_tf_message():
     (lambda: cdr.TFMessageEncoder([('a', 'b')]).encode(0, [((0, 0, 0), (0, 0, 1))]),
      r'poses\[0\] rotation'),
     (lambda: cdr.TFMessageEncoder([('a',)]), r'frames\[0\]'),
+    (lambda: cdr.WheelCommandEncoder(0, ['a', 'b']).encode(0, [1.0]), 'values = .*need 2'),
+    (lambda: cdr.WheelCommandEncoder(0, ['a']).encode(0, ['x']), 'values = '),
+    (lambda: cdr.WheelCommandEncoder(256, ['a']), 'mode = 256'),
 ])
 def test_bad_input_is_refused_naming_the_field(call, field):
     with pytest.raises(ValueError, match=field):

@@ -76,6 +76,7 @@ class Simulation:
         self._x_array: FloatArray | None = None
         self._gyro_index = model.pose_indices[2] if model.odometry_yaw_from_gyro else None
         self.low, self.high = model.input_limits()
+        self._low, self._high = self.low.tolist(), self.high.tolist()
         self.zero_input = np.zeros(len(model.input_names))
         self._zero_list = self.zero_input.tolist()
         self.saturated_count = 0
@@ -357,12 +358,16 @@ class Simulation:
             raise CommandError(f'{where} = {value!r}: not a finite number')
         return number
 
-    def hold(self, u: FloatArray, stamp_ns: int | None = None) -> int:
+    def hold(self, u: FloatArray | Sequence[float], stamp_ns: int | None = None) -> int:
         """Hold ``u`` (saturated at the input limits) from now; returns how many were clipped."""
-        clipped = np.clip(u, self.low, self.high)
-        count = int(np.count_nonzero(clipped != u))
+        values = u.tolist() if isinstance(u, np.ndarray) else [float(v) for v in u]
+        if len(values) != len(self._low):
+            raise CommandError(f'hold: {len(values)} values, {self.model.kind} takes '
+                               f'{len(self._low)} ({", ".join(self.model.input_names)})')
+        clipped = [min(max(v, low), high) for v, low, high in zip(values, self._low, self._high)]
+        count = sum(1 for c, v in zip(clipped, values) if c != v)
         self.saturated_count += count
-        self.command = clipped
+        self._command, self._command_list = np.array(clipped), clipped
         self.velocity_target = None
         self.command_time_ns = self.time_ns if stamp_ns is None else stamp_ns
         return count

@@ -23,7 +23,7 @@ from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, Header
+from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool
 from tf2_msgs.msg import TFMessage
 
@@ -174,6 +174,7 @@ class SimulatorNode(Node):
         self._state_cdr = cdr.RobotStateEncoder(self.world_frame, self.base_frame,
                                                 self.sim.model.kind, self.sim.joint_names,
                                                 self.sim.model.state_names)
+        self._applied_cdr = cdr.WheelCommandEncoder(self._input_mode(), self.sim.command_names())
         self._pub_clock = self.create_publisher(Clock, '/clock', 10) if self.publish_clock \
             else None
         self._pub_odom = self.create_publisher(Odometry, 'odom', 10)
@@ -333,9 +334,8 @@ class SimulatorNode(Node):
         lockstep simulator it reproduces the run bit for bit.
         """
         if self._listened(self._pub_applied):
-            self._pub_applied.publish(WheelCommand(
-                header=Header(stamp=conv.stamp(self.sim.time_ns)), mode=self._input_mode(),
-                joint_names=list(self.sim.command_names()), values=self.sim.command.tolist()))
+            self._pub_applied.publish(self._applied_cdr.encode(self.sim.time_ns,
+                                                               self.sim.command.tolist()))
 
     def _input_mode(self) -> int:
         return WheelCommand.VOLTAGE if self.sim.model.actuator_kind == 'dc_motor' \

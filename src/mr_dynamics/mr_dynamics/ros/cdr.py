@@ -256,6 +256,35 @@ class JointStateEncoder:
                                _vector_problem('effort', effort, None)]) from None
 
 
+class WheelCommandEncoder:
+    """mr_dynamics_msgs/WheelCommand of a fixed mode and joint names (empty frame_id)."""
+
+    def __init__(self, mode: int, names: Sequence[str]) -> None:
+        problem = _integer_problem('mode', mode, (0, 255))
+        if problem:
+            raise ValueError(problem)
+        self.names = tuple(names)
+        layout = _Layout()
+        layout.stamp()
+        layout.string('', 'frame_id')
+        layout.constant(bytes([mode]), 1)
+        layout.strings(self.names, 'joint_names')
+        layout.sequence('d', len(self.names))
+        self._pack, self._constants = layout.finish()
+
+    def encode(self, time_ns: int, values: Vector) -> bytes:
+        """CDR of one value per joint (efforts [N·m] or voltages [V]) stamped ``time_ns``."""
+        try:
+            if len(values) != len(self.names):
+                raise ValueError('length')
+            sec, nanosec = divmod(time_ns, NS_PER_S)
+            head, *body = self._constants
+            return self._pack(head, sec, nanosec, *body, len(values), *values)
+        except (struct.error, TypeError, ValueError) as err:
+            raise _error(err, [_time_problem(time_ns),
+                               _vector_problem('values', values, len(self.names))]) from None
+
+
 class RobotStateEncoder:
     """
     mr_dynamics_msgs/RobotState of :class:`~mr_dynamics.snapshot.RobotSnapshot` s.
