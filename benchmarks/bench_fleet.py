@@ -11,8 +11,11 @@ are really sent; this process drives every robot by cmd_vel (0.3 m/s, 0.2 rad/s,
 second; cmd_vel_timeout 2 s) and reads the simulator's diagnostics. Figures: in real time, the
 real-time factor reached, step overruns and the simulator process's CPU (% of one core); in
 fast mode, the speed (sim seconds per wall second). Each N runs twice: with the listener, and
-without it (TF only, one message for the fleet: on 2 cores the listener itself takes most of
-the other core). Medians over --repeats runs.
+without it (TF only: on 2 cores the listener itself takes most of the other core). The
+listener spins rclpy's SingleThreadedExecutor: with the EventsExecutor the simulator's
+publishing measured several times slower here (both processes then waited on each other at
+about 40 % of a core each). Medians over --repeats runs; each row gives the machine's load
+(1-minute load average) at its end, since other work on the machine moves every figure.
 
     scripts/bench.sh benchmarks/bench_fleet.py --sizes 1,10,100,300,1000 --duration 10
 """
@@ -140,11 +143,12 @@ def main() -> None:
     rclpy.init()
     node = rclpy.create_node('bench_fleet')
     print(f'fleet benchmark: diff_drive robots, dt = 1 ms RK4, cmd_vel bridged for every robot, '
-          f'odom/TF/joint_states at 50 Hz per robot; {args.duration:g} s windows, median of '
-          f'{args.repeats}; {os.cpu_count()} cores')
+          f'odom/TF/joint_states at 50 Hz per robot, each robot at its own phase; '
+          f'{args.duration:g} s windows, median of {args.repeats}; {os.cpu_count()} cores; '
+          'listener: raw bytes, best effort, SingleThreadedExecutor')
     print('| robots | odom + joint_states subscribed | real-time factor (realtime) | step '
-          'overruns | CPU (% of one core) | fast mode (x real time) |')
-    print('|---|---|---|---|---|---|')
+          'overruns | CPU (% of one core) | fast mode (x real time) | load |')
+    print('|---|---|---|---|---|---|---|')
     with tempfile.TemporaryDirectory() as directory:
         for count in (int(n) for n in args.sizes.split(',')):
             for listen in (True, False):
@@ -155,8 +159,8 @@ def main() -> None:
                 med = {k: statistics.median(r[k] for r in real) for k in real[0]}
                 speed = statistics.median(r['rtf'] for r in fast)
                 print(f'| {count} | {"yes" if listen else "no (TF only)"} | {med["rtf"]:.4f} | '
-                      f'{med["overrun_pct"]:.2f} % | {med["cpu_pct"]:.1f} % | {speed:.2f} |',
-                      flush=True)
+                      f'{med["overrun_pct"]:.2f} % | {med["cpu_pct"]:.1f} % | {speed:.2f} | '
+                      f'{os.getloadavg()[0]:.1f} |', flush=True)
     node.destroy_node()
     rclpy.shutdown()
 

@@ -34,10 +34,13 @@ def ns_of(stamp) -> int:
 
 
 def test_a_robot_in_the_fleet_follows_the_same_doubles_as_alone(test_node, launch, tmp_path):
+    # The fleet publishes at 100 Hz (every 10 steps), robot k of the file at the steps
+    # k % 10 (Fleet.phase): robot2 at 1, 11, ...; the lone robot publishes at every step, so
+    # both publish at the last step, 701 (compared by stamp).
     launch('simulator', '-r', '__ns:=/fleet_a', '-p', f'fleet_file:={fleet_file(tmp_path)}',
            '-p', 'mode:=lockstep')
     launch('simulator', '-r', '__ns:=/alone', '--params-file', DIFF_DRIVE, '-p', 'mode:=lockstep',
-           '-p', f'initial_pose:={POSES["robot2"]}')
+           '-p', f'initial_pose:={POSES["robot2"]}', '-p', 'publish_rate:=1000.0')
     states = {'fleet': Latest(), 'alone': Latest()}
     topics = {'fleet': '/fleet_a/robot2', 'alone': '/alone'}
     commands, steps = {}, {}
@@ -48,13 +51,13 @@ def test_a_robot_in_the_fleet_follows_the_same_doubles_as_alone(test_node, launc
              'alone': test_node.create_client(Step, '/alone/step')}
     spin_until(test_node, lambda: all(p.get_subscription_count() for p in commands.values()),
                timeout=20.0)
-    for torques, count in (((0.4, 0.25), 300), ((-0.1, 0.3), 400)):
+    for torques, count in (((0.4, 0.25), 300), ((-0.1, 0.3), 401)):
         for publisher in commands.values():
             publisher.publish(WheelCommand(mode=WheelCommand.EFFORT, values=list(torques)))
         spin_for(test_node, 0.5)
         for client in steps.values():
             assert call(test_node, client, Step.Request(steps=count)).success
-    end_ns = 700 * 1_000_000
+    end_ns = 701 * 1_000_000
     spin_until(test_node, lambda: all(s.messages and ns_of(s.last.header.stamp) >= end_ns
                                       for s in states.values()))
     final = {key: next(m for m in s.messages if ns_of(m.header.stamp) == end_ns)
@@ -74,10 +77,18 @@ def test_fleet_namespaces_frames_and_robots_kept_apart(test_node, launch, tmp_pa
         depth=100, reliability=ReliabilityPolicy.RELIABLE))
     cmd_vel = test_node.create_publisher(Twist, '/robot1/cmd_vel', 10)
     bad = test_node.create_publisher(Float64MultiArray, '/robot2/commands', 10)
-    spin_until(test_node, lambda: all(o.last for o in odoms.values()) and tfs.last and
-               cmd_vel.get_subscription_count(), timeout=20.0)
-    frames = {(t.header.frame_id, t.child_frame_id) for t in tfs.last.transforms}
-    assert frames == {(f'{n}/odom', f'{n}/base_link') for n in POSES}
+    spin_until(test_node, lambda: all(len(o.messages) > 2 for o in odoms.values()) and
+               len(tfs.messages) > 6 and cmd_vel.get_subscription_count(), timeout=20.0)
+    # Each robot publishes every 20 steps (50 Hz) at its own phase, robot k of the file at
+    # the steps k % 20: a /tf message per phase, with the transforms of its robots.
+    transforms = [t for m in tfs.messages for t in m.transforms]
+    assert {(t.header.frame_id, t.child_frame_id) for t in transforms} == {
+        (f'{n}/odom', f'{n}/base_link') for n in POSES}
+    for k, name in enumerate(POSES):
+        stamps = {ns_of(m.header.stamp) // 1_000_000 % 20 for m in odoms[name].messages} | {
+            ns_of(t.header.stamp) // 1_000_000 % 20 for t in transforms
+            if t.child_frame_id == f'{name}/base_link'}
+        assert stamps == {k}, name
     for name, pose in POSES.items():  # odometry starts at each robot's initial pose
         p = odoms[name].messages[0].pose.pose.position
         assert abs(p.x - pose[0]) < 1e-9 and abs(p.y - pose[1]) < 1e-9

@@ -76,13 +76,21 @@ def test_a_grid_places_every_robot_once(tmp_path):
 
 
 # --- the same doubles as alone ------------------------------------------------------------------
-def alone(spec: fleet.RobotSpec, settings: fleet.FleetSettings) -> Simulation:
+def alone(spec: fleet.RobotSpec, settings: fleet.FleetSettings, phase: int = 0) -> Simulation:
+    """
+    The robot of ``spec`` alone at sim time 0, its odometry at the steps k with k % every ==
+    ``phase`` (a fleet robot's, Fleet.phase): its step count leads the fleet's by a lag.
+    """
     model, joints = config.load_robot(spec.robot)
-    return Simulation(model, joints, settings.dt, settings.method, settings.command_timeout,
-                      spec.initial_pose, velocity_servo_gain=0.0,
-                      odometry_every=settings.odometry_every,
-                      timeout_behavior=settings.timeout_behavior,
-                      speed_limit=stability.speed_bound(model), sensors=settings.sensors)
+    sim = Simulation(model, joints, settings.dt, settings.method, settings.command_timeout,
+                     spec.initial_pose, velocity_servo_gain=0.0,
+                     odometry_every=settings.odometry_every,
+                     timeout_behavior=settings.timeout_behavior,
+                     speed_limit=stability.speed_bound(model), sensors=settings.sensors)
+    lag = -phase % settings.odometry_every
+    sim.anchor(-lag * sim.dt_ns)
+    sim.take_state(sim.x.tolist(), lag)
+    return sim
 
 
 def specs_of(kinds) -> list[fleet.RobotSpec]:
@@ -102,7 +110,8 @@ def test_a_robot_in_a_fleet_follows_the_same_doubles_as_alone(kind):
     settings = fleet.FleetSettings(odometry_every=7, command_timeout=0.05)
     specs = specs_of([kind, 'diff_drive', kind, 'unicycle', kind])
     crowd = fleet.Fleet(specs, settings)
-    lone = [alone(s, settings) for s in specs]
+    lone = [alone(s, settings, crowd.phase(i)) for i, s in enumerate(specs)]
+    assert [crowd.phase(i) for i in range(len(specs))] == [0, 1, 2, 3, 4]  # spread, declared
     rng = np.random.default_rng(3)
     for step in range(600):
         if step % 40 == 0:  # new commands now and then, each fresh until the next
@@ -228,3 +237,34 @@ def test_the_grid_tool_writes_a_fleet_file_the_fleet_reads(tmp_path, capsys):
                                                (0.0, 3.0, 0.0), (3.0, 3.0, 0.0)]
     assert fleet_grid.main(['0', '--robot', robot_file('diff_drive')]) == 2
     assert 'count = 0' in capsys.readouterr().err
+
+
+def test_a_groups_bridge_ticks_are_each_robots_own():
+    """cmd_vel fresh, then stale for some robots: the group drives each as it would alone."""
+    robots = [models.create('diff_drive', mass=m) for m in (3.0, 4.5, 6.0)]
+    axes = [[axis_settings(m, a, {}, reachable_velocity(m, a)) for a in range(3)]
+            for m in robots]
+    group = GroupController(robots, axes)
+    alone = [GroupController([m], [ax]) for m, ax in zip(robots, axes)]
+    targets = np.array([[0.4, -0.3, 0.2], [0.0, 0.0, 0.0], [0.5, 1.0, -0.8]])
+    group.target[:] = targets * group.controllable
+    for j, c in enumerate(alone):
+        c.target[:] = targets[:, j:j + 1] * c.controllable
+    x = np.array([m.default_state() for m in robots]).T
+    stale_from = (400, 250, 10_000)  # robot 2 stays fresh: the others brake to a stop
+    commanded = []
+    for tick in range(900):
+        fresh = np.array([tick < end for end in stale_from])
+        control = group.control(x, fresh, 1e-3)
+        assert control is not None
+        driven, u = control
+        for j, c in enumerate(alone):
+            own = c.control(x[:, j:j + 1], fresh[j:j + 1], 1e-3)
+            assert (own is not None) == bool(driven[j]), (tick, j)
+            if own is not None:
+                assert own[1][:, 0].tolist() == u[:, j].tolist(), (tick, j)
+        commanded.append(driven.copy())
+        x = batch.Batch(robots).advance(x, np.where(driven, u, 0.0), 1e-3, 'rk4')
+    last = np.array(commanded).sum(axis=0)
+    assert last[2] == 900 and last[0] < 900 and last[1] < last[0]  # the stale ones stopped
+    assert np.abs(x[3:5, :2]).max() < 1e-3 and abs(x[3, 2] - targets[0, 2]) < 0.01

@@ -16,8 +16,10 @@ faults, reset, teleport); the integration is done for all robots of one kind at 
 held commands. Per step everything is vectorised over the robots: the held commands, the
 watchdog (coast; or the brake, the single simulator's law through each robot's own wheel-speed
 map and servo gains, equal to it within rounding), the step, the finiteness check; per robot
-work runs only at the odometry rate. Velocity (wheel-speed servo) commands are not taken.
-Robots never interact: there are no collisions.
+work runs only at the odometry rate, each robot at its own phase (:meth:`Fleet.phase`): the
+robots' odometry updates are spread over the steps of an odometry period, so that no step
+does all of them. Velocity (wheel-speed servo) commands are not taken. Robots never interact:
+there are no collisions.
 """
 
 from __future__ import annotations
@@ -135,8 +137,14 @@ class FleetSettings:
 class _Group:
     """The robots of one kind: their batch, states (columns) and held commands."""
 
-    def __init__(self, sims: Sequence[Simulation], settings: FleetSettings) -> None:
+    def __init__(self, members: Sequence[int], sims: Sequence[Simulation],
+                 settings: FleetSettings, phases: Sequence[int]) -> None:
+        #: The fleet index of each column.
+        self.members = list(members)
         self.sims = list(sims)
+        #: Per odometry phase, the columns of the robots in it (``phases``: each column's).
+        self.by_phase = [[j for j, p in enumerate(phases) if p == phase]
+                         for phase in range(settings.odometry_every)]
         self.batch = Batch([s.model for s in sims])
         self.x = np.array([s.x for s in sims], dtype=float).T.copy()          # (n, N)
         self.u = np.array([s.command for s in sims], dtype=float).T.copy()    # (m, N)
@@ -178,6 +186,9 @@ class _Group:
         with np.errstate(invalid='ignore', over='ignore'):  # a diverging robot: its fault
             x = self.batch.advance(self.x, self.inputs(time_ns, timeout_ns), dt, method)
         finite = np.isfinite(x).all(axis=0)
+        if finite.all() and self.running.all():  # the common case
+            self.x = x
+            return []
         keep = self.running & finite
         self.x = np.where(keep, x, self.x)
         return [int(j) for j in np.flatnonzero(self.running & ~finite)]
@@ -192,6 +203,11 @@ class _Group:
 
     def hold(self, which: FloatArray, u: FloatArray, time_ns: int) -> int:
         """Hold inputs ``u`` (m, N) for the robots ``which`` (a mask), saturated; clipped count."""
+        if which.all():  # the common case: every robot
+            self.u = np.clip(u, self.low, self.high)
+            self.commanded.fill(True)
+            self.command_ns.fill(time_ns)
+            return int(np.count_nonzero(self.u != u))
         clipped = np.clip(u[:, which], self.low[:, which], self.high[:, which])
         self.u[:, which] = clipped
         self.commanded[which] = True
@@ -218,28 +234,32 @@ class Fleet:
                              f'of {", ".join(TIMEOUT_BEHAVIORS)}')
         self.settings = settings
         self.names = tuple(s.name for s in specs)
+        robots: dict[str, tuple[Model[Any], tuple[str, ...], float]] = {}
         self.sims: list[Simulation] = []
-        for spec in specs:
-            model, joints = config.load_robot(spec.robot)
-            self.sims.append(self._simulation(model, joints, spec.initial_pose))
+        for spec in specs:  # a file is read once; its robots share its model (immutable)
+            if spec.robot not in robots:
+                model, joints = config.load_robot(spec.robot)
+                robots[spec.robot] = model, joints, stability.speed_bound(model)
+            self.sims.append(self._simulation(*robots[spec.robot], spec.initial_pose))
         self.dt_ns = self.sims[0].dt_ns
         self.step_count = 0
         self.start_ns = 0
         self.groups: list[_Group] = []
         self._where: list[tuple[_Group, int]] = [None] * len(specs)  # type: ignore[list-item]
         for members in self._by_kind().values():
-            group = _Group([self.sims[i] for i in members], settings)
+            group = _Group(members, [self.sims[i] for i in members], settings,
+                           [self.phase(i) for i in members])
             self.groups.append(group)
             for j, i in enumerate(members):
                 self._where[i] = (group, j)
 
-    def _simulation(self, model: Model[Any], joints: Sequence[str],
+    def _simulation(self, model: Model[Any], joints: Sequence[str], speed_limit: float,
                     pose: tuple[float, float, float]) -> Simulation:
         s = self.settings
         return Simulation(model, joints, s.dt, s.method, s.command_timeout, pose,
                           velocity_servo_gain=0.0, odometry_every=s.odometry_every,
                           timeout_behavior=s.timeout_behavior,
-                          speed_limit=stability.speed_bound(model), sensors=s.sensors)
+                          speed_limit=speed_limit, sensors=s.sensors)
 
     def _by_kind(self) -> dict[tuple[Any, ...], list[int]]:
         """Robot indices grouped by what a batch needs equal: kind, states and inputs."""
@@ -272,6 +292,15 @@ class Fleet:
             with self.robot(i) as sim:
                 sim.reset(reset_time=reset_time)
 
+    def phase(self, i: int) -> int:
+        """
+        Return robot ``i``'s odometry phase, a step offset in the odometry period.
+
+        Its odometry runs at the steps k with k % odometry_every == phase: every
+        odometry_every steps, as alone, at its own offset.
+        """
+        return i % self.settings.odometry_every
+
     def index(self, name: str) -> int:
         """Index of robot ``name``; KeyError listing the names."""
         try:
@@ -288,26 +317,24 @@ class Fleet:
             for j in group.step(self.time_ns, timeout_ns, s.dt, s.method):
                 faulted.append(self._fault_non_finite(group, j))
         self.step_count += 1
-        if self.step_count % s.odometry_every == 0:
-            faulted += self._odometry_step()
-        return faulted
+        return faulted + self._odometry_step(self.step_count % s.odometry_every)
 
     def _fault_non_finite(self, group: _Group, j: int) -> int:
         group.running[j] = False
         sim = group.sims[j]
         sim.fault = (f'state became non-finite at step {self.step_count + 1} '
                      f'(t = {self.time_ns / 1e9:.3f} s)')
-        return self.sims.index(sim)
+        return group.members[j]
 
-    def _odometry_step(self) -> list[int]:
-        """Per robot, at the odometry rate: its Simulation takes the state (odometry, faults)."""
+    def _odometry_step(self, phase: int) -> list[int]:
+        """Update the odometry of the robots of ``phase`` (their Simulations; faults)."""
         faulted = []
         for group in self.groups:
-            for j in np.flatnonzero(group.running):
-                sim = group.sync_in(int(j), self.step_count)
-                if not sim.odometry_step():
-                    group.running[j] = False
-                    faulted.append(self.sims.index(sim))
+            running = group.running
+            for j in group.by_phase[phase]:
+                if running[j] and not group.sync_in(j, self.step_count).odometry_step():
+                    running[j] = False
+                    faulted.append(group.members[j])
         return faulted
 
     @contextlib.contextmanager
@@ -331,4 +358,4 @@ class Fleet:
 
     def members(self, group: _Group) -> list[int]:
         """Fleet indices of the robots of ``group``, in its column order."""
-        return [self.sims.index(sim) for sim in group.sims]
+        return list(group.members)

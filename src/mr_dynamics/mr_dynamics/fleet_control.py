@@ -18,6 +18,7 @@ import math
 from typing import Any, Sequence
 
 import numpy as np
+import numpy.typing as npt
 
 from .batch import Batch
 from .bridge import AxisSettings
@@ -27,6 +28,8 @@ from .models.base import FloatArray, Model
 #: (kind, actuator) pairs the vectorised law is exact for: a constant effort-to-twist-rate
 #: map (the diff drive's depends on no state) and inputs that are the efforts.
 SUPPORTED = (('diff_drive', 'torque'),)
+#: A flag per robot.
+Mask = npt.NDArray[np.bool_]
 STOPPED = 1e-3  # below this |twist| a robot counts as stopped [m/s, rad/s], as the bridge's
 
 
@@ -60,11 +63,20 @@ class GroupController:
         self.rate_rows = scalar[0].rate_rows
         for c in scalar:
             c.update_matrix(first.default_state())
-        self.pinv = np.array([c.inverse_map for c in scalar])  # (N, drive, rows): constant
+        pinv = np.array([c.inverse_map for c in scalar])  # (N, drive, rows): constant
+        #: Per controlled axis: the axis, its state row and its column of every robot's
+        #: pseudo-inverse, (drive, N).
+        self._rate_axes = [
+            (int(axis), self.twist_rows[axis], np.ascontiguousarray(pinv[:, :, k].T))
+            for k, axis in enumerate(np.flatnonzero(self.rate_rows))]
         self.gains = np.array([c.gains for c in scalar]).T
         self.integral_gains = np.array([c.integral_gains for c in scalar]).T
         self.low = np.array([c.low for c in scalar]).T
         self.high = np.array([c.high for c in scalar]).T
+        self._negative_low = -self.low
+        self._no_input = np.zeros((len(self.low), self.size))
+        self._twist = np.zeros((3, self.size))
+        self._scales = np.empty_like(self.low)
         lim = [[a.limits for a in ax] for ax in axes]
         highest = np.array([[a.max_velocity for a in ax] for ax in lim]).T
         lowest = np.array([[a.min_velocity for a in ax] for ax in lim]).T
@@ -82,20 +94,61 @@ class GroupController:
         self.target = np.zeros((3, self.size))
         self.active = np.zeros(self.size, dtype=bool)
 
-    def reset(self, which: FloatArray) -> None:
+    def reset(self, which: Mask) -> None:
         """Clear the reference rate and integral of the robots ``which`` (a mask)."""
         self.rate[:, which] = 0.0
         self.integral[:, which] = 0.0
 
     def twist(self, x: FloatArray) -> FloatArray:
         """Return each robot's body twist, rows vx, vy, ωz, from its state columns."""
-        return np.array([x[i] if i is not None else np.zeros(self.size)
-                         for i in self.twist_rows])
+        twist = self._twist.copy()
+        for axis, row in enumerate(self.twist_rows):
+            if row is not None:
+                twist[axis] = x[row]
+        return twist
+
+    def control(self, x: FloatArray, fresh: Mask, dt: float
+                ) -> tuple[Mask, FloatArray] | None:
+        """
+        One tick of the bridge for every robot: (the robots to command, a mask; inputs (m, N)).
+
+        ``fresh`` (a mask): the robots whose cmd_vel is fresh. As the bridge: a robot whose
+        cmd_vel turns fresh starts from its own twist; its reference follows the target (zero
+        once stale); stale, its reference at zero and stopped, it gets one last zero input and
+        no more. None when no robot is driven.
+        """
+        twist = self.twist(x)
+        if fresh.all():  # the common case: every robot driven, none to stop
+            if not self.active.all():
+                self._start(~self.active, twist)
+            self.update_reference(self.target, dt)
+            return self.active.copy(), self.compute(x, twist, dt)
+        start = fresh & ~self.active
+        if start.any():
+            self._start(start, twist)
+        if not self.active.any():
+            return None
+        self.update_reference(np.where(fresh, self.target, 0.0), dt)
+        u = self.compute(x, twist, dt)
+        stop = self.active & ~fresh & ~self.reference.any(axis=0) & \
+            (np.abs(twist) < STOPPED).all(axis=0)
+        u[:, stop] = 0.0  # one last zero command, then no more
+        driven = self.active.copy()
+        self.active &= ~stop
+        return driven, u
+
+    def _start(self, which: Mask, twist: FloatArray) -> None:
+        """(Re)start the robots ``which`` from their own twist."""
+        self.reference[:, which] = (twist * self.controllable)[:, which]
+        self.reset(which)
+        self.active |= which
 
     def update_reference(self, target: FloatArray, dt: float) -> None:
         """Every robot's reference toward ``target`` (3, N), within its limits (TwistReference)."""
         goal = np.maximum(np.minimum(target, self.upper_velocity), self.lower_velocity)
         value = self.reference
+        if not self.rate.any() and (goal == value).all():
+            return  # reached and held: the reference stays, its rate zero
         gap = goal - value
         slowing = (np.abs(goal) < np.abs(value)) | (goal * value < 0.0)
         max_rate = np.where(slowing, self.max_deceleration, self.max_acceleration)
@@ -108,22 +161,33 @@ class GroupController:
 
     def compute(self, x: FloatArray, twist: FloatArray, dt: float) -> FloatArray:
         """Return the inputs (m, N) for states ``x`` (n, N) and their twists (the scalar law)."""
-        error = (self.reference - twist) * self.controllable
-        wanted = self.rate + self.gains * error + self.integral_gains * self.integral
-        drift = self.batch.derivative(x, np.zeros((len(self.low), self.size)))
-        c = np.array([drift[i] if i is not None else np.zeros(self.size)
-                      for i in self.twist_rows])
-        rows = (wanted - c)[self.rate_rows]                     # (rows, N)
-        u = np.einsum('ndr,rn->dn', self.pinv, rows)            # efforts = the inputs here
-        bound = np.where(u > 0.0, self.high, -self.low)
-        over = np.abs(u) > bound
-        with np.errstate(divide='ignore', invalid='ignore'):
-            scale = np.where(over, bound / np.abs(u), 1.0).min(axis=0)
-        settled = ~np.any(self.rate != 0.0, axis=0)
-        integrate = settled & (scale >= 1.0)
-        self.integral = self.integral + np.where(integrate, error * dt, 0.0)
+        error = self.reference - twist
+        error *= self.controllable
+        wanted = self.gains * error
+        np.add(self.rate, wanted, out=wanted)
+        wanted += self.integral_gains * self.integral
+        drift = self.batch.derivative(x, self._no_input)
+        u = self._no_input                                      # efforts = the inputs here
+        for axis, row, pinv in self._rate_axes:
+            u = u + pinv * (wanted[axis] - drift[row])
+        scale = self._common_scale(u)
+        if not self.rate.any() and (scale >= 1.0).all():  # settled, unsaturated: integrate
+            self.integral += error * dt
+        else:
+            integrate = ~self.rate.any(axis=0) & (scale >= 1.0)
+            self.integral += np.where(integrate, error * dt, 0.0)
         inputs: FloatArray = u * scale
         return inputs
+
+    def _common_scale(self, u: FloatArray) -> FloatArray:
+        """Per robot, the largest s <= 1 with s·u within the limits (as control's, N)."""
+        magnitude = np.abs(u)
+        bound = np.where(u > 0.0, self.high, self._negative_low)
+        scales = self._scales
+        scales.fill(1.0)
+        np.divide(bound, magnitude, out=scales, where=magnitude > bound)
+        scale: FloatArray = scales.min(axis=0)
+        return scale
 
 
 __all__ = ['AXES', 'GroupController', 'STOPPED', 'SUPPORTED', 'supported']

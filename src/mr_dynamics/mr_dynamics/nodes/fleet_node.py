@@ -43,7 +43,10 @@ class FleetNode(SimulatorNode):
     Robot ``NAME`` has the topics and services of a simulator in namespace ``/NAME`` (odom,
     joint_states, ground_truth, robot_state, wheel_commands, commands, cmd_vel; reset,
     set_pose) and TF frames ``NAME/odom`` -> ``NAME/base_link``; the fleet shares ``/clock``,
-    ``/tf`` (one message with every robot), ``step``, ``pause`` and ``reset`` (all robots).
+    ``/tf``, ``step``, ``pause`` and ``reset`` (all robots). A robot publishes at its own phase
+    of the publishing period (that of its odometry, ``Fleet.phase``), so that each step
+    publishes a share of the fleet: one ``/tf`` message per step with the transforms of that
+    step's robots.
     """
 
     # --- set-up ---------------------------------------------------------------------------
@@ -61,31 +64,35 @@ class FleetNode(SimulatorNode):
             SensorSpec(p.encoder_resolution, p.joint_velocity_noise,
                        tuple(p.odometry_twist_noise), p.sensor_seed))
         self.sim = self.fleet = fleet.Fleet(fleet.read_fleet_file(p.fleet_file), settings)
-        for sim in self.fleet.sims:
-            self._check_dt(sim.model, p.dt, p.integrator, p.unstable_dt)
+        for model in {id(sim.model): sim.model for sim in self.fleet.sims}.values():
+            self._check_dt(model, p.dt, p.integrator, p.unstable_dt)
         self.robot_source = p.fleet_file
         self.robot_kind = 'fleet of ' + ', '.join(sorted({s.model.kind for s in self.fleet.sims}))
         self.mode, self.rtf = p.mode, p.real_time_factor
         self.paused = self.mode == 'lockstep'
-        self.clock_every = max(1, int(round(1.0 / (p.clock_publish_rate * p.dt))))
+        self._set_clock_policy(p)
         self.world_frame = p.world_frame_id
         self.publish_tf = p.enable_odom_tf
         self.publish_clock = True
         self.following = False
         self.frames = [(f'{name}/{p.odom_frame_id}', f'{name}/{p.base_frame_id}')
                        for name in self.fleet.names]
+        #: The robots of each phase (Fleet.phase): they publish at its steps, with its odometry.
+        self.phases = [[i for i in range(len(self.frames)) if self.fleet.phase(i) == phase]
+                       for phase in range(self.publish_every)]
 
     def _make_interfaces(self) -> None:
         self._clock_cdr = cdr.ClockEncoder()
-        self._tf_cdr = cdr.TFMessageEncoder(self.frames)
+        self._tf_cdr = [cdr.TFMessageEncoder([self.frames[i] for i in robots])
+                        for robots in self.phases]
         self._pub_clock = self.create_publisher(Clock, '/clock', 10)
         self._pub_tf = self.create_publisher(TFMessage, '/tf', TF_QOS)
         self._pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self._robots = [self._robot_interfaces(i, name) for i, name in
                         enumerate(self.fleet.names)]
         self._pub_applied = None
-        self._listening: list[dict[str, bool]] = []
-        self._listeners_read = -math.inf
+        self._listening: list[list[dict[str, bool]]] = [[] for _ in self.phases]
+        self._listeners_read = [-math.inf] * len(self.phases)
         self._make_services()
         self._diag_timer = self.create_timer(1.0, self._publish_diagnostics)
 
@@ -228,14 +235,24 @@ class FleetNode(SimulatorNode):
         return True
 
     def _publish_outputs(self, force: bool = False) -> None:
+        """
+        Publish /clock when due and the outputs of the robots whose phase this step is.
+
+        Each robot publishes every ``publish_every`` steps at its own phase, right after its
+        odometry update, stamped with this step's sim time; with ``force`` every robot does.
+        """
         step, t = self.fleet.step_count, self.fleet.time_ns
-        if force or step % self.clock_every == 0:
+        if self._clock_due(step, force):
             self._pub_clock.publish(self._clock_cdr.encode(t))
-        if not force and step % self.publish_every:
-            return
+        for phase in range(len(self.phases)) if force else (step % self.publish_every,):
+            if self.phases[phase]:
+                self._publish_phase(phase, t)
+
+    def _publish_phase(self, phase: int, t: int) -> None:
+        """Publish the outputs of the robots of ``phase`` at sim time ``t`` [ns]; one /tf."""
         poses = []
-        for i, (robot, listening) in enumerate(zip(self._robots, self._listeners())):
-            sim = self.fleet.state(i)
+        for i, listening in zip(self.phases[phase], self._listeners(phase)):
+            robot, sim = self._robots[i], self.fleet.state(i)
             pose = sim.odometry_pose3d()
             poses.append(pose)
             pub = robot['pub']
@@ -255,16 +272,21 @@ class FleetNode(SimulatorNode):
             if listening['robot_state']:
                 pub['robot_state'].publish(robot['state'].encode(snapshot.take(sim)))
         if self.publish_tf:
-            self._pub_tf.publish(self._tf_cdr.encode(t, poses))
+            self._pub_tf.publish(self._tf_cdr[phase].encode(t, poses))
 
-    def _listeners(self) -> list[dict[str, bool]]:
-        """Per robot, which topics have subscribers (re-read every LISTENERS_PERIOD)."""
+    def _listeners(self, phase: int) -> list[dict[str, bool]]:
+        """
+        Per robot of ``phase``, which topics have subscribers.
+
+        Re-read every LISTENERS_PERIOD, a phase at a time, so that no step reads them all.
+        """
         now = time.monotonic()
-        if now - self._listeners_read >= LISTENERS_PERIOD:
-            self._listeners_read = now
-            self._listening = [{topic: self._listened(pub) for topic, pub in robot['pub'].items()}
-                               for robot in self._robots]
-        return self._listening
+        if now - self._listeners_read[phase] >= LISTENERS_PERIOD:
+            self._listeners_read[phase] = now
+            self._listening[phase] = [
+                {topic: self._listened(pub) for topic, pub in self._robots[i]['pub'].items()}
+                for i in self.phases[phase]]
+        return self._listening[phase]
 
     def _state_of(self, i: int) -> RobotState:
         return conv.robot_state(snapshot.take(self.fleet.state(i)), self.world_frame,
@@ -309,9 +331,14 @@ class FleetBridge:
                 continue
             g = len(self.groups)
             self.groups.append(group)
-            axes = [[bridge.axis_settings(sim.model, a, values[a],
-                                          reachable_velocity(sim.model, a))
-                     for a in range(len(AXES))] for sim in group.sims]
+            settings: dict[int, list[bridge.AxisSettings]] = {}  # per model (shared by robots)
+            for sim in group.sims:
+                if id(sim.model) not in settings:
+                    settings[id(sim.model)] = [
+                        bridge.axis_settings(sim.model, a, values[a],
+                                             reachable_velocity(sim.model, a))
+                        for a in range(len(AXES))]
+            axes = [settings[id(sim.model)] for sim in group.sims]
             self.controllers.append(fleet_control.GroupController(
                 [sim.model for sim in group.sims], axes))
             for j, i in enumerate(members):
@@ -345,19 +372,8 @@ class FleetBridge:
         dt = self.period_ns * 1e-9
         for g, (group, c) in enumerate(zip(self.groups, self.controllers)):
             fresh = self.commanded[g] & (now_ns - self.command_ns[g] <= self.timeout_ns)
-            twist = c.twist(group.x)
-            start = fresh & ~c.active
-            if start.any():  # (re)start from the robot's own twist
-                c.reference[:, start] = (twist * c.controllable)[:, start]
-                c.reset(start)
-                c.active |= start
-            if not c.active.any():
-                continue
-            c.update_reference(np.where(fresh, c.target, 0.0), dt)
-            u = c.compute(group.x, twist, dt)
-            stop = c.active & ~fresh & ~c.reference.any(axis=0) & \
-                (np.abs(twist) < fleet_control.STOPPED).all(axis=0)
-            u[:, stop] = 0.0  # one last zero command, then no more
-            clipped = group.hold(c.active & group.running, u, now_ns)
-            self.node._counters['saturated_values'] += clipped
-            c.active &= ~stop
+            control = c.control(group.x, fresh, dt)
+            if control is not None:
+                driven, u = control
+                self.node._counters['saturated_values'] += group.hold(
+                    driven & group.running, u, now_ns)
