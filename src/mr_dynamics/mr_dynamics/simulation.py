@@ -115,8 +115,9 @@ class Simulation:
     @command_time_ns.setter
     def command_time_ns(self, value: int | None) -> None:
         self._command_time_ns = value
-        #: The last step count at which the held command is fresh (-1: none is).
-        self._fresh_until = -1 if value is None else \
+        #: The last step count at which the held input command applies as it is (-1: none
+        #: does: none held, or a velocity held for the wheel servo).
+        self._fresh_until = -1 if value is None or self.velocity_target is not None else \
             (value + self.command_timeout_ns - self.start_ns) // self.dt_ns
 
     @property
@@ -139,8 +140,8 @@ class Simulation:
         if reset_time:
             self.anchor(0)
         self.command = self.zero_input.copy()
-        self.command_time_ns = None
         self.velocity_target: FloatArray | None = None
+        self.command_time_ns = None
         self.servo.reset()
         self.fault = ''
         self._restart_odometry(self.model.pose(self.x))
@@ -218,7 +219,7 @@ class Simulation:
 
     def applied_input(self) -> FloatArray:
         """Return the input the next step applies: the held command, or the watchdog's if stale."""
-        if self.step_count <= self._fresh_until and self.velocity_target is None:
+        if self.step_count <= self._fresh_until:
             return self.command  # the common case: a fresh held command (as in step)
         return np.array(self._unheld_input())
 
@@ -263,7 +264,7 @@ class Simulation:
         if self.fault:
             return False
         count = self.step_count
-        if count <= self._fresh_until and self.velocity_target is None:
+        if count <= self._fresh_until:
             u = self._command_list  # the common case: a fresh held command (applied_input)
         else:
             u = self._unheld_input()
