@@ -7,7 +7,10 @@
 
 N ``diff_drive`` robots (config/robots/diff_drive.yaml, masses spread ±20 %, so each has its
 own parameters), RK4 at dt = 1 ms, driving from rest with their own torques; friction on (the
-robot file's rolling resistance, tanh through libm) and off. One core (the loop is numpy).
+robot file's rolling resistance, tanh through libm) and off; and creeping: torques below the
+breakaway torque, so that every wheel stays on the tanh ramp, where each tanh is libm's,
+element by element (the worst case: driving, the wheels soon pass the ramp, and there the
+friction is ±level without a tanh). One core (the loop is numpy).
 """
 
 from __future__ import annotations
@@ -36,9 +39,14 @@ def fleet(size: int, friction: bool) -> batch.Batch:
                         for mass in np.linspace(0.8, 1.2, size) * params.mass])
 
 
-def robot_steps_per_second(group: batch.Batch, steps: int) -> float:
+#: Wheel torques [N·m]: driving, and creeping (below the breakaway, 0.012 to 0.018 N·m here).
+DRIVING, CREEPING = (0.05, 0.06), (0.008, 0.01)
+
+
+def robot_steps_per_second(group: batch.Batch, steps: int, torque: tuple[float, float]
+                           ) -> float:
     """Robot-steps per second of ``group.simulate`` from rest over ``steps`` steps."""
-    torques = np.column_stack([np.full(group.size, 0.05), np.full(group.size, 0.06)])
+    torques = np.column_stack([np.full(group.size, torque[0]), np.full(group.size, torque[1])])
     start = time.perf_counter()
     group.simulate(group.default_states(), torques, DT, steps * DT)
     return group.size * steps / (time.perf_counter() - start)
@@ -53,13 +61,14 @@ def main() -> None:
     args = parser.parse_args()
     print(f'batch benchmark on {os.cpu_count()} cores: diff_drive, RK4 dt = 1 ms, median of '
           f'{args.repeats} (the machine may be shared: figures are noisy)')
-    print('| N robots | robot-steps/s, friction on | robot-steps/s, friction off |')
-    print('|---|---|---|')
+    print('| N robots | robot-steps/s, friction on | friction off | friction on, creeping |')
+    print('|---|---|---|---|')
     for size in args.sizes:
         steps = max(200, args.robot_steps // size)
-        rates = [statistics.median(robot_steps_per_second(fleet(size, friction), steps)
-                                   for _ in range(args.repeats)) for friction in (True, False)]
-        print(f'| {size} | {rates[0] / 1e6:.2f} M | {rates[1] / 1e6:.2f} M |')
+        rates = [statistics.median(robot_steps_per_second(fleet(size, friction), steps, torque)
+                                   for _ in range(args.repeats))
+                 for friction, torque in ((True, DRIVING), (False, DRIVING), (True, CREEPING))]
+        print(f'| {size} | ' + ' | '.join(f'{rate / 1e6:.2f} M' for rate in rates) + ' |')
 
 
 if __name__ == '__main__':

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from mr_dynamics import batch, integrators, models
+from mr_dynamics.friction import BatchCoulomb, coulomb, TANH_IDENTITY_BELOW, TANH_ONE_FROM
 from mr_dynamics.models.base import libm_map, libm_tanh, TANH_SATURATION
 
 STEPS = 2000
@@ -178,6 +179,74 @@ def test_libm_helpers_give_math_s_doubles():
     other = rng.normal(0.0, 3.0, values.size)
     assert libm_map(math.atan2, values, other).tolist() == [
         math.atan2(a, b) for a, b in zip(values, other)]
+
+
+def test_batch_coulomb_gives_the_scalar_doubles_on_both_sides_of_its_thresholds():
+    rng = np.random.default_rng(11)
+    edges = [TANH_ONE_FROM, TANH_IDENTITY_BELOW]
+    near = [np.nextafter(e, d) for e in edges for d in (0.0, math.inf)] + edges
+    ratios = np.concatenate([rng.normal(0.0, s, 3000) for s in (1e-17, 1e-3, 1.0, 10.0, 30.0)]
+                            + [np.array(near), -np.array(near), np.array([0.0, -0.0])])
+    eps = rng.uniform(0.01, 0.1, ratios.size)
+    level = np.where(rng.uniform(size=ratios.size) < 0.2, 0.0, rng.uniform(0.0, 1.0, ratios.size))
+    speeds = ratios * eps
+    friction = BatchCoulomb(level, eps)
+    expected = np.array([coulomb(v, f, e) for v, f, e in zip(speeds, level, eps)])
+    assert friction(speeds).tobytes() == expected.tobytes()
+    # The saturated form, copysign(level, v), holds wherever saturated() would say so.
+    reached = np.abs(speeds) >= friction.saturation_speed
+    assert 0 < np.count_nonzero(reached) < reached.size
+    assert np.copysign(level, speeds)[reached].tobytes() == expected[reached].tobytes()
+    assert BatchCoulomb(level[reached], eps[reached]).saturated(speeds[reached])
+    assert not friction.saturated(speeds)
+    beyond = rng.uniform(TANH_ONE_FROM, 40.0, 100_000)  # libm's tanh is 1 there, not 1 - 2⁻⁵³
+    assert all(math.tanh(x) == 1.0 for x in beyond.tolist())
+
+
+@pytest.mark.parametrize('actuator, frictionless_robots', [
+    ('torque', 0), ('torque', 2), ('dc_motor', 0), ('dc_motor', 3)])
+def test_wheels_swept_through_the_tanh_ramp_keep_their_own_doubles(actuator,
+                                                                     frictionless_robots):
+    """
+    Robots braked from speed through standstill into reverse: friction saturated, then on the
+    tanh ramp, then saturated again, so the speculated saturated friction is found wrong and
+    the step done again; each robot still follows its own doubles.
+    """
+    rng = np.random.default_rng(17)
+    # A narrow ramp (eps 5 mrad/s): a braked wheel crosses it in a few steps, so a step that
+    # speculated saturated friction has a wheel deep inside it.
+    robots = varied_robots('diff_drive', {'actuator': actuator, 'coulomb_friction': 0.01,
+                                          'rolling_resistance': 0.015,
+                                          'friction_smoothing': 0.005}, rng)
+    for j in range(frictionless_robots):
+        robots[j] = models.create('diff_drive', actuator=actuator, coulomb_friction=0.0,
+                                  rolling_resistance=0.0, mass=3.0 + j)
+    group = batch.Batch(robots)
+    x0 = group.default_states()
+    x0[:, 3], x0[:, 4] = rng.uniform(0.3, 0.6, ROBOTS), rng.uniform(-0.5, 0.5, ROBOTS)
+    brake = -0.3 if actuator == 'torque' else -4.0
+    u = np.column_stack([np.full(ROBOTS, brake), rng.uniform(1.5, 2.0, ROBOTS) * brake])
+    t, X = group.simulate(x0, u, DT, 0.6)
+    entered = left = 0
+    for j, robot in enumerate(group.models):
+        _, alone = integrators.simulate(robot, x0[j], u[j], DT, 0.6)
+        assert alone.tobytes() == X[:, j].tobytes(), f'robot {j} left its own doubles'
+        if robot.params.coulomb_friction or robot.params.rolling_resistance:
+            wheels = np.array([robot.wheel_speed_list(x) for x in alone.tolist()])
+            ramp = (np.abs(wheels) < TANH_ONE_FROM * robot.params.friction_smoothing).any(1)
+            entered += int(np.count_nonzero(~ramp[:-1] & ramp[1:]))
+            left += int(np.count_nonzero(ramp[:-1] & ~ramp[1:]))
+    assert entered and left, 'no wheel went from saturated friction onto the ramp and back'
+
+
+def test_batch_derivative_is_each_robot_s_f_list():
+    rng = np.random.default_rng(19)
+    group = batch.Batch(varied_robots('diff_drive', VARIANTS['diff_drive'][2], rng))
+    x0, u = random_start(group, rng), random_inputs(group, rng)
+    x0[:2, 3:5] = rng.normal(0.0, 1e-3, (2, 2))  # two robots with wheels on the tanh ramp
+    dx = group.derivative(x0.T.copy(), u.T.copy())
+    for j, robot in enumerate(group.models):
+        assert dx[:, j].tolist() == robot.f_list(x0[j].tolist(), u[j].tolist())
 
 
 @pytest.mark.parametrize('field, values, message', [

@@ -47,6 +47,12 @@ FloatArray = npt.NDArray[np.float64]
 BatchTorque = Callable[[FloatArray, FloatArray], FloatArray]
 
 
+def _parameter_rows(values: Sequence[float], wheels: int) -> FloatArray:
+    """One value a robot, shape (N,), or repeated for each of ``wheels`` rows, (wheels, N)."""
+    row = np.array(values, dtype=float)
+    return row if wheels == 1 else np.tile(row, (wheels, 1))
+
+
 def applied_effort(ui: float, wi: float) -> float:
     """Return the input itself as the torque: an unsaturated source, or a given effort."""
     return ui
@@ -133,9 +139,13 @@ class TorqueActuator:
         return lambda ui, wi: lim if ui > lim else -lim if ui < -lim else ui
 
     @staticmethod
-    def batch_torque(actuators: Sequence[Actuator]) -> BatchTorque:
-        """:meth:`wheel_torque_function` of each of ``actuators`` at once: the same doubles."""
-        lim = np.array([a.input_limit for a in actuators])
+    def batch_torque(actuators: Sequence[Actuator], wheels: int = 1) -> BatchTorque:
+        """
+        :meth:`wheel_torque_function` of each of ``actuators`` at once: the same doubles.
+
+        ``wheels`` > 1: ``u`` and ``w`` are (wheels, N), the parameters too (no broadcasting).
+        """
+        lim = _parameter_rows([a.input_limit for a in actuators], wheels)
         low = -lim
         return lambda u, w: np.minimum(np.maximum(u, low), lim)
 
@@ -230,10 +240,11 @@ class DCMotorActuator:
         return [(v - emf * wi) / r for v, wi in zip(self._voltages(u), w)]
 
     @staticmethod
-    def batch_torque(actuators: Sequence[Actuator]) -> BatchTorque:
+    def batch_torque(actuators: Sequence[Actuator], wheels: int = 1) -> BatchTorque:
         """
         :meth:`wheel_torque_function` of each of ``actuators`` at once: the same doubles.
 
+        ``wheels`` > 1: ``u`` and ``w`` are (wheels, N), the parameters too (no broadcasting).
         ValueError for motors with inductance (their currents are states).
         """
         motors = cast(Sequence[DCMotorActuator], actuators)
@@ -242,7 +253,7 @@ class DCMotorActuator:
                              'with inductance have no vectorised dynamics (use L = 0)')
 
         def column(values: Sequence[float]) -> FloatArray:
-            return np.array(values, dtype=float)
+            return _parameter_rows(values, wheels)
         lim, r = column([m.input_limit for m in motors]), \
             column([m.params.armature_resistance for m in motors])
         emf, kt = column([m.emf_per_wheel_speed for m in motors]), \

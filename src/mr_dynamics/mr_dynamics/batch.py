@@ -24,14 +24,15 @@ any other kind is refused with a ValueError naming it (no hidden loop over robot
 
 from __future__ import annotations
 
+import functools
 import math
-from typing import Any, Callable, Sequence, Union
+from typing import Any, Callable, cast, Sequence, Union
 
 import numpy as np
 
 from . import integrators
 from .models import KINDS, model_class
-from .models.base import FloatArray, Model
+from .models.base import BatchFunction, BatchStep, FloatArray, Model
 
 #: The kinds :class:`Batch` takes: those that declare vectorised dynamics.
 VECTORISED_KINDS: tuple[str, ...] = tuple(k for k in KINDS if model_class(k).vectorised_dynamics)
@@ -67,6 +68,8 @@ class Batch:
         self.state_names: tuple[str, ...] = first.state_names
         self.input_names: tuple[str, ...] = first.input_names
         self._derivative = type(first).batch_dynamics(robots)
+        self._steppers = {method: _batch_stepper(robots, method, self._derivative)
+                          for method in integrators.METHODS}
         self._wrapped = first.wrapped_indices
 
     def default_states(self) -> FloatArray:
@@ -79,7 +82,7 @@ class Batch:
 
         Yaw (and every wrapped angle) is wrapped after the step, as ``Simulation.step`` does.
         """
-        integrators.stepper(method)  # validates the name
+        self._stepper(method)  # validates the name
         _positive_step(dt)
         x = self._columns(self._checked(X, 'X', self.state_names))
         u = self._columns(self._checked(U, 'U', self.input_names))
@@ -93,7 +96,7 @@ class Batch:
         ``x`` (n_states, N) and ``u`` (n_inputs, N), a robot a column; returns the new states
         in that layout, angles wrapped, non-finite values as they come (the caller checks).
         """
-        return self._wrap(integrators.stepper(method)(self._derivative, x, u, dt))
+        return self._wrap(self._stepper(method)(x, u, dt))
 
     def derivative(self, x: FloatArray, u: FloatArray) -> FloatArray:
         """dx/dt (n_states, N) of every robot on the column layout, unchecked (as advance)."""
@@ -109,7 +112,7 @@ class Batch:
         round(t_end/dt)) and the states, shape (n + 1, N, n_states), as
         ``integrators.simulate`` gives them robot by robot.
         """
-        advance = integrators.stepper(method)
+        advance = self._stepper(method)
         _positive_step(dt)
         n = int(round(t_end / dt))
         if n < 0:
@@ -118,16 +121,21 @@ class Batch:
         t = np.arange(n + 1, dtype=float) * dt
         states = np.empty((n + 1, self.size, len(self.state_names)))
         states[0] = x.T
-        u = None if callable(U) else self._columns(self._checked(U, 'U', self.input_names))
+        fixed = None if callable(U) else self._columns(self._checked(U, 'U', self.input_names))
         for k in range(n):
-            if callable(U):
-                u = self._columns(self._checked(U(float(t[k]), states[k]), 'U(t, X)',
-                                                self.input_names))
-            x = self._wrap(advance(self._derivative, x, u, dt))
+            u = fixed if fixed is not None else self._columns(self._checked(
+                cast(BatchInput, U)(float(t[k]), states[k]), 'U(t, X)', self.input_names))
+            x = self._wrap(advance(x, u, dt))
             states[k + 1] = x.T
         return t, states
 
     # --- helpers --------------------------------------------------------------------------
+    def _stepper(self, method: str) -> BatchStep:
+        """Return the step of ``method``; ValueError listing the methods if unknown."""
+        if method not in self._steppers:
+            integrators.stepper(method)  # raises, naming the methods
+        return self._steppers[method]
+
     def _checked(self, values: Any, name: str, columns: tuple[str, ...]) -> FloatArray:
         """``values`` as an (N, len(columns)) float array; ValueError naming ``name``."""
         array = np.asarray(values, dtype=float)
@@ -150,8 +158,29 @@ class Batch:
     def _wrap(self, x: FloatArray) -> FloatArray:
         """``x`` with its wrapped angles in [-π, π), in place (as ``wrap_angle``, elementwise)."""
         for i in self._wrapped:
-            x[i] = np.remainder(x[i] + math.pi, 2.0 * math.pi) - math.pi
+            angle = x[i]
+            np.add(angle, _PI, angle)
+            np.remainder(angle, _TURN, angle)
+            np.subtract(angle, _PI, angle)
         return x
+
+
+#: π and 2π as numpy scalars (cheaper operands than Python floats; the same doubles).
+_PI, _TURN = np.array(math.pi), np.array(2.0 * math.pi)
+
+
+def _batch_stepper(robots: Sequence[Model[Any]], method: str, derivative: BatchFunction
+                   ) -> BatchStep:
+    """
+    Return the kind's own batch step of ``method`` where it has one, else the integrators'.
+
+    A kind's ``batch_stepper(models, method)`` (diff_drive's fused RK4) returns None for the
+    methods it does not fuse.
+    """
+    step = type(robots[0]).batch_stepper(robots, method)
+    if step is None:
+        step = functools.partial(integrators.stepper(method), derivative)
+    return step
 
 
 def _positive_step(dt: float) -> None:

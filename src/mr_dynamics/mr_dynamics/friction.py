@@ -14,8 +14,19 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import numpy as np
+import numpy.typing as npt
+
 GRAVITY = 9.81
 """Standard gravity used by the models [m/s²]."""
+
+#: From this |x| on, libm's tanh is exactly ±1: fdlibm's 1 - 2/(expm1(2|x|) + 2) has
+#: 2/(expm1(39) + 2) < 2.4e-17, under half the spacing of doubles below 1 (2⁻⁵⁴ = 5.6e-17).
+TANH_ONE_FROM = 19.5
+#: Below this |x|, libm's tanh is x itself (fdlibm: x (1 + x), where 1 + x rounds to 1).
+TANH_IDENTITY_BELOW = 2.0 ** -55
+
+FloatArray = npt.NDArray[np.float64]
 
 
 def smooth_sign(v: float, eps: float) -> float:
@@ -28,6 +39,47 @@ def smooth_sign(v: float, eps: float) -> float:
 def coulomb(v: float, level: float, eps: float = 0.0) -> float:
     """Coulomb friction ``level * sgn(v)`` [N or N·m], smoothed over ``eps`` [m/s or rad/s]."""
     return level * smooth_sign(v, eps)
+
+
+class BatchCoulomb:
+    """
+    :func:`coulomb` of each element of arrays, bit for bit: ``level * math.tanh(v / eps)``.
+
+    ``level`` (>= 0) and ``eps`` (> 0) broadcast against the speeds. libm's tanh is ±1 from
+    :data:`TANH_ONE_FROM` on and its argument below :data:`TANH_IDENTITY_BELOW`, so only
+    the elements between (and NaN) call ``math.tanh`` one by one (``np.tanh`` differs from
+    libm in the last bit).
+    """
+
+    def __init__(self, level: FloatArray, eps: FloatArray) -> None:
+        self.level, self.eps = level, eps
+        #: |v| at least this: friction ``copysign(level, v)``; |v / eps| >= 19.5 (1 - 2⁻⁵²)
+        #: where level > 0, any speed where level = 0 (0 · tanh is ±0, the sign of v).
+        self.saturation_speed = np.where(level > 0.0, TANH_ONE_FROM * eps, 0.0)
+
+    def saturated(self, v: FloatArray) -> bool:
+        """Whether every |v| reaches :attr:`saturation_speed` (the friction is ±level)."""
+        return bool(np.count_nonzero(np.abs(v) >= self.saturation_speed) == v.size)
+
+    def __call__(self, v: FloatArray) -> FloatArray:
+        """Friction at the speeds ``v`` [N or N·m]."""
+        ratio = v / self.eps
+        magnitude = np.abs(ratio)
+        far = magnitude >= TANH_ONE_FROM
+        between = (magnitude >= TANH_IDENTITY_BELOW) & ~far
+        count = int(np.count_nonzero(between))
+        if count == ratio.size:
+            tanh = _libm_tanh(ratio.reshape(-1), count).reshape(ratio.shape)
+        else:
+            tanh = np.where(far, np.copysign(1.0, ratio), ratio)  # NaN, tiny: the ratio itself
+            if count:
+                tanh[between] = _libm_tanh(ratio[between], count)
+        return self.level * tanh
+
+
+def _libm_tanh(values: FloatArray, count: int) -> FloatArray:
+    """``math.tanh`` of each of the ``count`` values (1-D), element by element."""
+    return np.fromiter(map(math.tanh, values.tolist()), float, count)
 
 
 def viscous(v: float, coefficient: float) -> float:

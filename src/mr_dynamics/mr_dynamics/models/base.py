@@ -57,6 +57,8 @@ ListStep = Callable[[list[float], list[float], float], list[float]]
 #: ``f(X, U) -> dX/dt`` for N robots: states (n_states, N) and inputs (n_inputs, N), a robot a
 #: column, each row a state or input of every robot.
 BatchFunction = Callable[[FloatArray, FloatArray], FloatArray]
+#: ``advance(x, u, dt) -> x_next`` for N robots on the column layout (see BatchFunction).
+BatchStep = Callable[[FloatArray, FloatArray, float], FloatArray]
 
 #: From this |x| on libm's tanh returns exactly ±1 (fdlibm; 1 - tanh(22) < 2⁻⁶²).
 TANH_SATURATION = 22.0
@@ -207,6 +209,11 @@ class Model(Generic[P]):
         """:meth:`f` on plain lists of floats (kinds with small states override it)."""
         dx: list[float] = self.f(np.array(x, dtype=float), np.array(u, dtype=float)).tolist()
         return dx
+
+    @classmethod
+    def batch_stepper(cls, models: Sequence[Model[Any]], method: str) -> BatchStep | None:
+        """Return this kind's own step of ``method`` for ``models`` (None: the integrators')."""
+        return None
 
     @classmethod
     def batch_dynamics(cls, models: Sequence[Model[Any]]) -> BatchFunction:

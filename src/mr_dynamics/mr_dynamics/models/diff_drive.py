@@ -25,16 +25,16 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any, cast, Sequence
+from typing import Any, Callable, cast, Sequence
 
 import numpy as np
 
 from ._common import (ActuatedParams, wheel_inertia_field, wheel_radius_field,
                       wheel_separation_field)
-from .base import (BatchFunction, DifferentialWheels, FloatArray, fused_rk4, libm_tanh,
+from .base import (BatchFunction, BatchStep, DifferentialWheels, FloatArray, fused_rk4,
                    ListFunction, ListStep, Model, register, WheeledModel)
 from ..actuators import WheelTorque
-from ..friction import GRAVITY, smooth_sign
+from ..friction import BatchCoulomb, GRAVITY, smooth_sign
 from ..params import param
 
 
@@ -147,33 +147,73 @@ class DiffDrive(DifferentialWheels, WheeledModel[DiffDriveParams]):
 
     @classmethod
     def batch_dynamics(cls, models: Sequence[Model[Any]]) -> BatchFunction:
-        robots = cast(Sequence[DiffDrive], models)
-
-        def column(values: Sequence[float]) -> FloatArray:
-            return np.array(values, dtype=float)
-        r = column([m.params.wheel_radius for m in robots])
-        a, mb = column([m.half_track for m in robots]), column([m.mass_offset for m in robots])
-        mass = column([m.effective_mass for m in robots])
-        inertia = column([m.effective_inertia for m in robots])
-        beta = column([m.params.viscous_friction for m in robots])
-        stick, eps = column([m._breakaway for m in robots]), \
-            column([m.params.friction_smoothing for m in robots])
-        torque, sticks = cls._batch_torque(models), stick != 0.0
-        some_stick, all_stick = bool(sticks.any()), bool(sticks.all())
+        kernel = _BatchKernel(cast(Sequence[DiffDrive], models), stages=1)
+        rates: FloatArray = kernel.rates[0]
+        first: FloatArray = kernel.states[:, 0]
 
         def derivative(x: FloatArray, u: FloatArray) -> FloatArray:
-            yaw, v, w = x[2], x[3], x[4]
-            w_l, w_r = (v - a * w) / r, (v + a * w) / r
-            net_l, net_r = torque(u[0], w_l) - beta * w_l, torque(u[1], w_r) - beta * w_r
-            if some_stick:  # only the robots with Coulomb or rolling friction, as f_list
-                rubbed_l = net_l - stick * libm_tanh(w_l / eps)
-                rubbed_r = net_r - stick * libm_tanh(w_r / eps)
-                net_l = rubbed_l if all_stick else np.where(sticks, rubbed_l, net_l)
-                net_r = rubbed_r if all_stick else np.where(sticks, rubbed_r, net_r)
-            v_dot = ((net_l + net_r) / r + mb * w * w) / mass
-            w_dot = (a * (net_r - net_l) / r - mb * v * w) / inertia
-            return np.array([v * np.cos(yaw), v * np.sin(yaw), w, v_dot, w_dot, w_l, w_r])
+            first[...] = x[2:5]
+            kernel.stages[0](kernel.drive(u), False)
+            kernel.pose_rates()
+            return rates.copy()
         return derivative
+
+    @classmethod
+    def batch_stepper(cls, models: Sequence[Model[Any]], method: str) -> BatchStep | None:
+        """
+        RK4 over the robots (column layout), as :meth:`fused_stepper` is for one; else None.
+
+        ``advance(x, u, dt)``: only v and ω feed back into the stages; the pose rates of the
+        four stages are computed together at the end; the update is the integrators'
+        expression (yaw is not wrapped: the caller wraps). Not reentrant (shared buffers).
+
+        Friction is speculated saturated (±level, no tanh) after a step where every wheel
+        was beyond the tanh ramp at every stage; a step that finds a wheel on the ramp is
+        computed again with the tanh, so the doubles are always those of ``_dynamics``.
+        """
+        if method != 'rk4':
+            return None
+        kernel = _BatchKernel(cast(Sequence[DiffDrive], models), stages=4)
+        states, rates = kernel.states, kernel.rates
+        first, scaled = states[:, 0], np.empty((3, len(models)))
+        *inner, last = kernel.stages
+        ahead = [(stage, rates[i, 2:5], states[:, i + 1]) for i, stage in enumerate(inner)]
+        k1, k2, k3, k4 = rates
+        add, multiply, two = np.add, np.multiply, np.array(2.0)
+        speculate = kernel.has_friction
+
+        def run(effort: FloatArray, saturated: bool, half: FloatArray, full: FloatArray
+                ) -> None:
+            for (stage, rate, following), weight in zip(ahead, (half, half, full)):
+                stage(effort, saturated)
+                add(first, multiply(weight, rate, scaled), following)
+            last(effort, saturated)
+
+        weights: dict[float, tuple[FloatArray, FloatArray, FloatArray]] = {}
+
+        def advance(x: FloatArray, u: FloatArray, dt: float) -> FloatArray:
+            nonlocal speculate
+            if dt not in weights:  # numpy scalars: cheaper operands than Python floats
+                weights.clear()
+                weights[dt] = np.array(0.5 * dt), np.array(dt / 6.0), np.array(dt)
+            half, sixth, full = weights[dt]
+            effort = kernel.drive(u)
+            first[...] = x[2:5]
+            run(effort, speculate, half, full)
+            if kernel.has_friction:
+                exact = kernel.friction_saturated()
+                if speculate and not exact:
+                    run(effort, False, half, full)
+                speculate = exact
+            kernel.pose_rates()
+            total = add(k2, k3)
+            multiply(total, two, total)
+            add(total, k1, total)
+            add(total, k4, total)
+            multiply(total, sixth, total)
+            add(total, x, total)
+            return total
+        return advance
 
     def _kinetic_energy(self, xm: Sequence[float]) -> float:
         v, w = xm[3], xm[4]
@@ -196,3 +236,108 @@ class DiffDrive(DifferentialWheels, WheeledModel[DiffDriveParams]):
         m1 = p.mass * r * r / 4.0 + iq * r * r / (4.0 * a * a) + i0
         m2 = p.mass * r * r / 4.0 - iq * r * r / (4.0 * a * a)
         return np.array([[m1, m2], [m2, m1]]), p.mass * p.cog_offset * r ** 3 / (4.0 * a * a)
+
+
+def _rows(values: Sequence[float], *more: Sequence[float]) -> FloatArray:
+    """Rows of per-robot values, (2, N): ``values`` twice (both wheels), or then ``more``."""
+    return np.array([values, *more] if more else [values, values], dtype=float)
+
+
+class _BatchKernel:
+    """
+    :meth:`DiffDrive._dynamics` for N robots at a few stages, on preallocated rows.
+
+    ``states`` (3, stages, N) holds yaw, v, ω at each stage; ``stages[i](drive(u),
+    saturated)`` writes the rates of stage i's yaw, v, ω and wheel angles into ``rates[i]``
+    ((stages, 7, N), the state order), from ``states[1:, i]``; ``saturated``: friction
+    ±level without tanh (exact only if :meth:`friction_saturated` then holds).
+    :meth:`pose_rates` fills those of x and y of every stage at once (they do not feed
+    back). Each element is the arithmetic of ``_dynamics`` for its robot and wheel; the
+    wheels are (2, N) rows, left then right; every operand has the shape of its result and
+    every output is preallocated (numpy's broadcasting, Python-float operands and new views
+    cost more than the arithmetic itself at N ~ 100).
+    """
+
+    def __init__(self, robots: Sequence[DiffDrive], stages: int) -> None:
+        n = len(robots)
+        self.states = np.empty((3, stages, n))
+        self.rates = np.empty((stages, 7, n))
+        self._wheel_speeds = self.rates[:, 5:7]
+        self._radius = _rows([m.params.wheel_radius for m in robots])
+        self._half_track = np.array([m.half_track for m in robots])
+        self._beta = _rows([m.params.viscous_friction for m in robots])
+        mb = [m.mass_offset for m in robots]
+        # [m b, -m b] [ω, v] ω: the m b ω ω of dv/dt and the -(m b v ω) of dω/dt
+        self._offset = _rows(mb, [-b for b in mb])
+        self._masses = _rows([m.effective_mass for m in robots],
+                             [m.effective_inertia for m in robots])
+        self._friction = BatchCoulomb(_rows([m._breakaway for m in robots]),
+                                      _rows([m.params.friction_smoothing for m in robots]))
+        self._sticks = self._friction.level != 0.0
+        # The same friction over the wheels of every stage (shaped so, not broadcast).
+        self._every_stage = BatchCoulomb(*(np.tile(p, (stages, 1, 1)) for p in (
+            self._friction.level, self._friction.eps)))
+        self.has_friction = bool(self._sticks.any())
+        actuators = [m.actuator for m in robots]
+        self._torque = type(actuators[0]).batch_torque(actuators, wheels=2)
+        self._per_stage = actuators[0].torque_depends_on_speed
+        self._rest = np.zeros((2, n))
+        self.stages = [self._stage(i) for i in range(stages)]
+
+    def drive(self, u: FloatArray) -> FloatArray:
+        """Return the inputs (2, N) as the stages take them: torques saturated if rate-free."""
+        return u if self._per_stage else self._torque(u, self._rest)
+
+    def friction_saturated(self) -> bool:
+        """Whether every wheel of every stage was beyond the tanh ramp (friction ±level)."""
+        return self._every_stage.saturated(self._wheel_speeds)
+
+    def pose_rates(self) -> None:
+        """dx/dt = v cos(yaw), dy/dt = v sin(yaw) of every stage, from ``states``."""
+        yaw, v = self.states[0], self.states[1]
+        np.multiply(v, np.cos(yaw), self.rates[:, 0])
+        np.multiply(v, np.sin(yaw), self.rates[:, 1])
+
+    def _stage(self, i: int) -> Callable[[FloatArray, bool], None]:
+        """Build the rates of stage ``i`` (see the class), every view and buffer bound once."""
+        radius, half_track, beta, offset, masses = (self._radius, self._half_track, self._beta,
+                                                    self._offset, self._masses)
+        friction, level, sticks = self._friction, self._friction.level, self._sticks
+        all_stick = bool(sticks.all())
+        has_friction, torque, per_stage = self.has_friction, self._torque, self._per_stage
+        v, w, spin = self.states[1, i], self.states[2, i], self.states[2:0:-1, i]  # spin: ω, v
+        wheels, left, right = self.rates[i, 5:7], self.rates[i, 5], self.rates[i, 6]
+        accelerations, yaw_rate = self.rates[i, 3:5], self.rates[i, 2]
+        n = len(half_track)
+        lever, net, forces, coupling, rubbing = (np.empty(n), np.empty((2, n)),
+                                                 np.empty((2, n)), np.empty((2, n)),
+                                                 np.empty((2, n)))
+        net_l, net_r, sum_lr, diff_rl = net[0], net[1], forces[0], forces[1]
+        coupling_v, coupling_w = coupling[0], coupling[1]
+        add, subtract, multiply, divide, copysign = (np.add, np.subtract, np.multiply,
+                                                     np.divide, np.copysign)
+
+        def stage(effort: FloatArray, saturated: bool) -> None:
+            multiply(half_track, w, lever)
+            subtract(v, lever, left)
+            add(v, lever, right)
+            divide(wheels, radius, wheels)
+            multiply(beta, wheels, net)
+            subtract(torque(effort, wheels) if per_stage else effort, net, net)
+            if has_friction:  # only the robots with Coulomb or rolling friction, as _dynamics
+                rub = copysign(level, wheels, rubbing) if saturated else friction(wheels)
+                if all_stick:
+                    subtract(net, rub, net)
+                else:
+                    net[...] = np.where(sticks, net - rub, net)
+            add(net_l, net_r, sum_lr)
+            subtract(net_r, net_l, diff_rl)
+            multiply(half_track, diff_rl, diff_rl)
+            divide(forces, radius, forces)
+            multiply(offset, spin, coupling)
+            multiply(coupling_v, w, coupling_v)
+            multiply(coupling_w, w, coupling_w)
+            add(forces, coupling, forces)
+            divide(forces, masses, accelerations)
+            yaw_rate[...] = w
+        return stage
