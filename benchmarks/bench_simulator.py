@@ -46,7 +46,6 @@ def proc_usage(pid: int) -> tuple[float, int]:
 
 LISTENER = """
 import rclpy
-from rclpy.experimental import EventsExecutor
 from rclpy.qos import QoSProfile
 from mr_dynamics_msgs.msg import RobotState
 from nav_msgs.msg import Odometry
@@ -59,10 +58,8 @@ for kind, topic, depth in ((Clock, '/clock', 10), (Odometry, '/bench/odom', 10),
                            (TFMessage, '/tf', 100), (JointState, '/bench/joint_states', 10),
                            (RobotState, '/bench/robot_state', 10)):
     node.create_subscription(kind, topic, lambda m: None, QoSProfile(depth=depth), raw=True)
-executor = EventsExecutor()
-executor.add_node(node)
 print('ready', flush=True)
-executor.spin()
+rclpy.spin(node)
 """
 
 
