@@ -108,10 +108,14 @@ def test_realtime_fast_and_lockstep_runs_give_the_same_doubles(test_node, launch
     v, w = runs['fast'][common[-1]][7], runs['fast'][common[-1]][9]
     assert abs(v - COMMAND[0]) < 0.01 * COMMAND[0] and abs(w - COMMAND[1]) < 0.01 * COMMAND[1]
 
-    # One input per control tick (1 kHz of sim time) in fast mode, as in real time.
-    stamps = [ns_of(m.header.stamp) for m in fast.applied.messages]
-    window = [s for s in stamps if first_fast <= s < first_fast + 1000 * MS]
-    assert len(window) == 1000
+    # One input per control tick (1 kHz of sim time), counted in the realtime run (at ~40x a
+    # subscriber here cannot take the fast run's 40 000 a second): the fast run's doubles,
+    # equal to the realtime run's over COMPARED_MS, mean it applied the same inputs.
+    stamps = [ns_of(m.header.stamp) for m in realtime.applied.messages]
+    window = [s for s in stamps if first_rt <= s < first_rt + 1000 * MS]
+    assert len(window) == 1000 and len(set(window)) == 1000
+    assert fast.applied.messages and all(ns_of(m.header.stamp) % MS == 0
+                                         for m in fast.applied.messages)
 
 
 def test_hosted_bridge_refuses_what_it_cannot_do(launch):

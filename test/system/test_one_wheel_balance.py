@@ -35,7 +35,9 @@ def test_the_balance_loop_follows_a_turn_for_a_minute(launch, test_node):
     # The balance loop needs its 200 Hz of commands on time: hosted in the simulator's
     # process, the bridge ticks with the steps, so fast mode gives it exactly that.
     launch('simulator', '-r', '__ns:=/ow', '--params-file', ROBOT, '-p', 'cmd_vel_bridge:=true',
-           '-p', 'rate:=200.0', '-p', 'mode:=fast', '-p', 'cmd_vel_timeout:=2.0')
+           '-p', 'rate:=200.0', '-p', 'mode:=fast', '-p', 'cmd_vel_timeout:=60.0')
+    # (At ~40x real time a 2 s cmd_vel timeout is 50 ms of this test's wall time: a pause of
+    # this process would stop the robot. The watchdog is tested elsewhere.)
     states = Latest()
     test_node.create_subscription(RobotState, '/ow/robot_state', states, 10)
     cmd_vel = test_node.create_publisher(Twist, '/ow/cmd_vel', 10)
@@ -43,19 +45,20 @@ def test_the_balance_loop_follows_a_turn_for_a_minute(launch, test_node):
     command = Twist()
     command.linear.x, command.angular.z = 1.0, 0.3
     start = seconds(states.last.header.stamp)
-    leans, yaw_rates, sent = [], [], [-1.0]
+    sent = [-1.0]
 
     def turning():
-        state = states.last
-        t = seconds(state.header.stamp) - start
+        t = seconds(states.last.header.stamp) - start
         if t - sent[0] >= 0.05:  # 20 Hz of sim time, as a teleop or Nav2 sends
             cmd_vel.publish(command)
             sent[0] = t
-        leans.append(abs(state.state[LEAN]))
-        if t > 20.0:
-            yaw_rates.append(state.state[state.state_names.index('yaw_rate')])
         return t > 60.0
     spin_until(test_node, turning, 120.0)
+    # Every state received once (by stamp), whatever this process's pace.
+    received = {seconds(m.header.stamp) - start: m.state for m in states.messages}
+    leans = [abs(x[LEAN]) for x in received.values()]
+    yaw_rate = states.last.state_names.index('yaw_rate')
+    yaw_rates = [x[yaw_rate] for t, x in received.items() if t > 20.0]
     odoms, tfs, joints = Latest(), Latest(), Latest()
     test_node.create_subscription(Odometry, '/ow/odom', odoms, 10)
     test_node.create_subscription(JointState, '/ow/joint_states', joints, 10)

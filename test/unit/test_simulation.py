@@ -12,6 +12,7 @@ import pytest
 from mr_dynamics import models
 from mr_dynamics.odometry import EncoderOdometry
 from mr_dynamics.simulation import CommandError, Simulation
+from mr_dynamics.wheel_servo import WheelServo
 
 JOINTS = ('left_wheel_joint', 'right_wheel_joint')
 
@@ -101,7 +102,6 @@ def test_brake_leaves_the_steering_alone_and_stops_the_car():
 @pytest.mark.parametrize('kind', models.KINDS)
 def test_brake_from_the_state_list_equals_the_array_brake(kind):
     """The every-step brake (lists) gives the doubles of the servo's array arithmetic."""
-    from mr_dynamics.wheel_servo import WheelServo
     model = models.create(kind)
     servo = WheelServo(model)
     if not servo.inputs:  # kinematic kinds: no actuator, the watchdog gives zero input

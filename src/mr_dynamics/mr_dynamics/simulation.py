@@ -157,6 +157,7 @@ class Simulation:
         self.sensors.reset()
         angles = self._read_angles()
         self.odometry.reset(angles, pose)
+        self._odometry_from = self.step_count  # the step of the odometry's last reading
         self._read_sensors(angles)
 
     def _read_angles(self) -> list[float]:
@@ -271,7 +272,7 @@ class Simulation:
             if self.velocity_target is not None and not self.command_stale:
                 self.servo.integrate(self.x, self.velocity_target, self.dt)
         x = self._advance(self._state, u, self.dt)
-        if not math.isfinite(sum(x)):  # any nan or inf makes the sum non-finite
+        if not math.isfinite(sum(x)) and not all(map(math.isfinite, x)):  # the sum is cheap
             bad = [n for n, v in zip(self.model.state_names, x) if not math.isfinite(v)]
             self.fault = (f'state became non-finite at step {count + 1} '
                           f'(t = {self.time_ns / 1e9:.3f} s): {", ".join(bad)}')
@@ -302,7 +303,9 @@ class Simulation:
         """Update the encoder odometry and sensor readings; check the speed bound and faults."""
         gyro = None if self._gyro_index is None else self._state[self._gyro_index]
         angles = self._read_angles()
-        self.odometry.update(angles, self.odometry_every * self.dt, gyro)
+        elapsed = (self.step_count - self._odometry_from) * self.dt  # a period, but after a
+        self._odometry_from = self.step_count                   # reset or at a fleet phase
+        self.odometry.update(angles, elapsed, gyro)
         self._read_sensors(angles)
         if self.speed_limit < math.inf:
             self._check_speed()
@@ -368,7 +371,7 @@ class Simulation:
         clipped = [min(max(v, low), high) for v, low, high in zip(values, self._low, self._high)]
         count = sum(1 for c, v in zip(clipped, values) if c != v)
         self.saturated_count += count
-        self._command, self._command_list = np.array(clipped), clipped
+        self.command = np.array(clipped)
         self.velocity_target = None
         self.command_time_ns = self.time_ns if stamp_ns is None else stamp_ns
         return count

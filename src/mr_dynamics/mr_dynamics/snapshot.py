@@ -57,7 +57,7 @@ def take(sim: Simulation) -> RobotSnapshot:
     """Snapshot of ``sim`` under the input its next step applies."""
     model, x, u = sim.model, sim.x, sim.applied_input()
     state = x.tolist()
-    finite = math.isfinite(sum(state))  # any nan or inf makes the sum non-finite
+    finite = all(map(math.isfinite, state))
     position, orientation = model.pose3d(x)
     linear, angular = model.body_twist3d(x, u)
     nan = (math.nan,) * 3

@@ -107,12 +107,8 @@ class WheelServo:
         return self.gains * error + self.integral_gains * self.integral + \
             self.feedforward * target
 
-    def brake(self, x: FloatArray) -> FloatArray:
-        """Return inputs that stop the wheels within the input limits (other inputs zero)."""
-        return np.array(self.brake_inputs(x.tolist()))
-
     def brake_inputs(self, x: list[float]) -> list[float]:
-        """:meth:`brake` of a state given as a list, as a list."""
+        """Return inputs that stop the wheels within the input limits (other inputs zero)."""
         u = [0.0] * len(self.model.input_names)
         speeds = self.model.wheel_speed_list(x)
         for i, gain, low, high, speed in zip(self.inputs, self._brake_gains, self._drive_low,

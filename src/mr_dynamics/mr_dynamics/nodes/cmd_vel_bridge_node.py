@@ -4,6 +4,7 @@
 
 from __future__ import annotations
 
+import collections
 import math
 import sys
 import time
@@ -58,6 +59,9 @@ class CmdVelBridge(Node):
         super().__init__('cmd_vel_bridge', automatically_declare_parameters_from_overrides=True,
                          **node_options)
         self.host = host
+        #: Hosted: the latest cmd_vel, taken by the next tick (the loop thread holds the host's
+        #: lock for a whole slice of steps in fast mode; a callback never waits for it).
+        self._arrived: collections.deque[Any] = collections.deque(maxlen=1)
         p = node_parameters(self, bridge.BridgeParams, args,
                             other_prefixes=('model.', *bridge.AXIS_PREFIXES),
                             others=host_parameters)
@@ -158,9 +162,8 @@ class CmdVelBridge(Node):
     def _on_cmd_vel(self, msg: Any) -> None:
         if self.host is None:
             self._take_cmd_vel(msg)
-            return
-        with self.host.lock:  # the host's loop thread ticks the bridge
-            self._take_cmd_vel(msg)
+        else:
+            self._arrived.append(msg)
 
     def _take_cmd_vel(self, msg: Any) -> None:
         twist, now = (msg.twist if self.stamped else msg), self.timeline.now_ns
@@ -219,6 +222,8 @@ class CmdVelBridge(Node):
         """
         self.predictor.measure(x, now_ns)
         self._new_state = self._new_state or relinearise
+        if self._arrived:  # as if taken between the last step and this one
+            self._take_cmd_vel(self._arrived.popleft())
         self._on_time(now_ns)
 
     def _on_clock(self, msg: Clock) -> None:

@@ -4,6 +4,7 @@
 
 from __future__ import annotations
 
+import collections
 import math
 import time
 from typing import Any, Callable
@@ -343,6 +344,9 @@ class FleetBridge:
                 [sim.model for sim in group.sims], axes))
             for j, i in enumerate(members):
                 self._where[i] = (g, j)
+        #: cmd_vel (robot, values) as they arrive; the loop thread holds the lock for a whole
+        #: slice of steps in fast mode, so a callback never waits for it.
+        self._arrived: collections.deque[tuple[int, list[float]]] = collections.deque()
         self.command_ns = [np.zeros(c.size, dtype=np.int64) for c in self.controllers]
         self.commanded = [np.zeros(c.size, dtype=bool) for c in self.controllers]
         kind = TwistStamped if self.stamped else Twist
@@ -358,15 +362,21 @@ class FleetBridge:
                 self.node._reject(f'{self.fleet.names[i]}/cmd_vel: {axis} = {value!r} (not '
                                   f'finite or beyond {ABSURD:g})')
                 return
-        g, j = self._where[i]
-        controller = self.controllers[g]
-        with self.node.lock:
+        self._arrived.append((i, values))  # taken by the next step (no wait for the lock)
+
+    def _take_arrived(self) -> None:
+        """Take the cmd_vel that arrived since the last step (loop thread, lock held)."""
+        while self._arrived:
+            i, values = self._arrived.popleft()
+            g, j = self._where[i]
+            controller = self.controllers[g]
             controller.target[:, j] = np.array(values) * controller.controllable[:, j]
             self.command_ns[g][j] = self.fleet.time_ns
             self.commanded[g][j] = True
 
     def tick(self, now_ns: int) -> None:
         """Control every robot for the step at ``now_ns`` (on the bridge's ticks)."""
+        self._take_arrived()
         if now_ns % self.period_ns:
             return
         dt = self.period_ns * 1e-9

@@ -9,7 +9,7 @@ import os
 import sys
 import threading
 import time
-from typing import Any
+from typing import Any, Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from mr_dynamics_msgs.msg import RobotState, WheelCommand
@@ -222,7 +222,7 @@ class SimulatorNode(Node):
         """Return the lock the loop holds while stepping (a hosted bridge takes it too)."""
         return self._lock
 
-    def apply_input(self, u: np.ndarray) -> None:
+    def apply_input(self, u: Sequence[float]) -> None:
         """Hold a hosted bridge's input from this step on (lock held)."""
         clipped = self.sim.hold(u)
         self._publish_applied()
@@ -483,6 +483,8 @@ class SimulatorNode(Node):
             if self.sim.fault and not self._fault_logged:
                 self._fault_logged = True
                 self.get_logger().error(f'integration stopped: {self.sim.fault}; call reset')
+                if self.publish_clock:  # the time it stopped at (a capped clock may lag it)
+                    self._pub_clock.publish(self._clock_cdr.encode(self.sim.time_ns))
             return False
         self._fault_logged = False
         self._counters['steps'] += 1
