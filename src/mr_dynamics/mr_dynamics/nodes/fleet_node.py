@@ -105,8 +105,8 @@ class FleetNode(SimulatorNode):
             ('odom', Odometry), ('ground_truth', Odometry), ('joint_states', JointState),
             ('robot_state', RobotState))}
         self.create_subscription(WheelCommand, f'{name}/wheel_commands',
-                                 self._on_robot(i, self._take_wheel_command), 10)
-        self.create_subscription(Float64MultiArray, f'{name}/commands', self._on_robot(
+                                 self.robot_callback(i, self._take_wheel_command), 10)
+        self.create_subscription(Float64MultiArray, f'{name}/commands', self.robot_callback(
             i, lambda j, m: self._accept_for(j, m.data, (), 'commands.data')), 10)
         return {
             'pub': pub,
@@ -119,7 +119,8 @@ class FleetNode(SimulatorNode):
                                            sim.joint_names, sim.model.state_names),
         }
 
-    def _on_robot(self, i: int, take: Callable[[int, Any], None]) -> Callable[[Any], None]:
+    def robot_callback(self, i: int, take: Callable[[int, Any], None]) -> Callable[[Any], None]:
+        """Return a subscription callback that hands robot ``i``'s messages to ``take``."""
         return lambda msg: take(i, msg)
 
     def _service_table(self) -> list[tuple[Any, str, Any]]:
@@ -162,8 +163,8 @@ class FleetNode(SimulatorNode):
         expected = WheelCommand.VOLTAGE if model.actuator_kind == 'dc_motor' else \
             WheelCommand.EFFORT
         if msg.mode != expected:
-            self._reject(f'{self.fleet.names[i]}/wheel_commands: mode = {msg.mode} but this '
-                         f'robot takes {"VOLTAGE" if expected else "EFFORT"}')
+            self.reject(f'{self.fleet.names[i]}/wheel_commands: mode = {msg.mode} but this '
+                        f'robot takes {"VOLTAGE" if expected else "EFFORT"}')
             return
         self._accept_for(i, msg.values, msg.joint_names, 'wheel_commands.values',
                          conv.time_to_ns(msg.header.stamp))
@@ -175,15 +176,15 @@ class FleetNode(SimulatorNode):
             try:
                 u = sim.parse_command(values, tuple(names), source)
             except (CommandError, ValueError, TypeError) as err:
-                self._reject(str(err))
+                self.reject(str(err))
                 return
             if stamp_ns and sim.time_ns - stamp_ns > sim.command_timeout_ns:
-                self._reject(f'{source}: stamp {stamp_ns / 1e9:.3f} s is older than '
-                             f'command_timeout at sim time {sim.time_ns / 1e9:.3f} s')
+                self.reject(f'{source}: stamp {stamp_ns / 1e9:.3f} s is older than '
+                            f'command_timeout at sim time {sim.time_ns / 1e9:.3f} s')
                 return
             clipped = sim.hold(u)
         if clipped:
-            self._counters['saturated_values'] += clipped
+            self.count_saturated(clipped)
             self._warn_throttled(f'{source}: {clipped} value(s) saturated at the actuator limits')
 
     # --- services -------------------------------------------------------------------------
@@ -352,15 +353,15 @@ class FleetBridge:
         kind = TwistStamped if self.stamped else Twist
         for i in self._where:
             node.create_subscription(kind, f'{self.fleet.names[i]}/cmd_vel',
-                                     node._on_robot(i, self._on_cmd_vel), 10)
+                                     node.robot_callback(i, self._on_cmd_vel), 10)
 
     def _on_cmd_vel(self, i: int, msg: Any) -> None:
         twist = msg.twist if self.stamped else msg
         values = [twist.linear.x, twist.linear.y, twist.angular.z]
         for axis, value in zip(AXES, values):
             if not math.isfinite(value) or abs(value) > ABSURD:
-                self.node._reject(f'{self.fleet.names[i]}/cmd_vel: {axis} = {value!r} (not '
-                                  f'finite or beyond {ABSURD:g})')
+                self.node.reject(f'{self.fleet.names[i]}/cmd_vel: {axis} = {value!r} (not '
+                                 f'finite or beyond {ABSURD:g})')
                 return
         self._arrived.append((i, values))  # taken by the next step (no wait for the lock)
 
@@ -385,5 +386,4 @@ class FleetBridge:
             control = c.control(group.x, fresh, dt)
             if control is not None:
                 driven, u = control
-                self.node._counters['saturated_values'] += group.hold(
-                    driven & group.running, u, now_ns)
+                self.node.count_saturated(group.hold(driven & group.running, u, now_ns))

@@ -226,7 +226,7 @@ class SimulatorNode(Node):
         """Hold a hosted bridge's input from this step on (lock held)."""
         clipped = self.sim.hold(u)
         self._publish_applied()
-        self._counters['saturated_values'] += clipped
+        self.count_saturated(clipped)
 
     def apply_wheel_speeds(self, speeds: np.ndarray) -> None:
         """Servo the wheels to a hosted bridge's speeds [rad/s] (lock held)."""
@@ -305,25 +305,30 @@ class SimulatorNode(Node):
         if self._throttle.allow(message):
             self.get_logger().warn(message)
 
-    def _reject(self, message: str) -> None:
+    def reject(self, message: str) -> None:
+        """Count a rejected command and log why (at most once a second per text)."""
         self._counters['rejected_commands'] += 1
         self._warn_throttled(f'rejected {message}')
+
+    def count_saturated(self, count: int) -> None:
+        """Count ``count`` command values saturated at the actuator limits."""
+        self._counters['saturated_values'] += count
 
     def _accept(self, values: Any, names: Any, source: str, stamp_ns: int = 0) -> None:
         with self._lock:
             try:
                 u = self.sim.parse_command(values, tuple(names), source)
             except (CommandError, ValueError, TypeError) as err:
-                self._reject(str(err))
+                self.reject(str(err))
                 return
             if stamp_ns and self.sim.time_ns - stamp_ns > self.sim.command_timeout_ns:
-                self._reject(f'{source}: stamp {stamp_ns / 1e9:.3f} s is older than '
-                             f'command_timeout at sim time {self.sim.time_ns / 1e9:.3f} s')
+                self.reject(f'{source}: stamp {stamp_ns / 1e9:.3f} s is older than '
+                            f'command_timeout at sim time {self.sim.time_ns / 1e9:.3f} s')
                 return
             clipped = self.sim.hold(u)
             self._publish_applied()
         if clipped:
-            self._counters['saturated_values'] += clipped
+            self.count_saturated(clipped)
             self._warn_throttled(f'{source}: {clipped} value(s) saturated at the actuator limits')
 
     def _publish_applied(self) -> None:
@@ -351,8 +356,8 @@ class SimulatorNode(Node):
         expected = self._input_mode()
         if msg.mode != expected:
             names = {WheelCommand.EFFORT: 'EFFORT', WheelCommand.VOLTAGE: 'VOLTAGE'}
-            self._reject(f'wheel_commands: mode = {msg.mode} ({names.get(msg.mode, "unknown")}) '
-                         f'but this robot takes {names[expected]}')
+            self.reject(f'wheel_commands: mode = {msg.mode} ({names.get(msg.mode, "unknown")}) '
+                        f'but this robot takes {names[expected]}')
             return
         self._accept(msg.values, msg.joint_names, 'wheel_commands.values',
                      conv.time_to_ns(msg.header.stamp))
@@ -367,10 +372,10 @@ class SimulatorNode(Node):
                         base if base is not None else np.zeros(len(self.sim.joint_names)))
                     self.sim.hold_velocity(target)
                 except (CommandError, ValueError, TypeError) as err:
-                    self._reject(str(err))
+                    self.reject(str(err))
             return
         if not msg.effort:
-            self._reject('joint command: no effort values' + (
+            self.reject('joint command: no effort values' + (
                 '' if self.sim.velocity_commands else
                 f' (this {self.sim.model.kind} takes no velocity commands)'))
             return
