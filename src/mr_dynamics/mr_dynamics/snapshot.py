@@ -53,9 +53,16 @@ def wheel_efforts(sim: Simulation, u: np.ndarray) -> list[float]:
     return torques.tolist() if torques.size else [0.0] * len(sim.joint_names)
 
 
-def take(sim: Simulation) -> RobotSnapshot:
-    """Snapshot of ``sim`` under the input its next step applies."""
-    model, x, u = sim.model, sim.x, sim.applied_input()
+def take(sim: Simulation, u: np.ndarray | None = None,
+         efforts: list[float] | None = None) -> RobotSnapshot:
+    """
+    Snapshot of ``sim`` under the input its next step applies.
+
+    ``u`` (that input) and ``efforts`` (:func:`wheel_efforts` under it) are computed unless
+    given (a caller that already has them for this step).
+    """
+    model, x = sim.model, sim.x
+    u = sim.applied_input() if u is None else u
     state = x.tolist()
     finite = all(map(math.isfinite, state))
     position, orientation = model.pose3d(x)
@@ -72,7 +79,7 @@ def take(sim: Simulation) -> RobotSnapshot:
         joint_names=sim.joint_names,
         wheel_position=model.wheel_positions(x).tolist(),
         wheel_velocity=model.wheel_speeds(x, u).tolist(),
-        wheel_effort=wheel_efforts(sim, u),
+        wheel_effort=wheel_efforts(sim, u) if efforts is None else efforts,
         motor_voltage=np.clip(u, sim.low, sim.high)[sim.servo.inputs].tolist() if dc_motor else [],
         motor_current=model.motor_currents(x, u).tolist() if dc_motor else [],
         slip_ratio=list(slip[0]) if slip else [], slip_angle=list(slip[1]) if slip else [],

@@ -587,10 +587,11 @@ class SimulatorNode(Node):
             if self.publish_tf:
                 self._pub_tf.publish(self._tf_cdr.encode(t, [pose]))
         hardware = self._pub_hw is not None and self._listened(self._pub_hw)
+        efforts = None
         if hardware or self._listened(self._pub_joints):
+            efforts = snapshot.wheel_efforts(sim, u)
             joints = self._joints_cdr.encode(t, sim.joint_positions.tolist(),
-                                             sim.joint_velocities.tolist(),
-                                             snapshot.wheel_efforts(sim, u))
+                                             sim.joint_velocities.tolist(), efforts)
             self._pub_joints.publish(joints)
             if hardware:
                 self._pub_hw.publish(joints)
@@ -598,7 +599,7 @@ class SimulatorNode(Node):
             self._pub_truth.publish(self._truth_cdr.encode(t, *model.pose3d(sim.x),
                                                            *model.body_twist3d(sim.x, u)))
         if self._listened(self._pub_state):
-            self._pub_state.publish(self._state_cdr.encode(snapshot.take(sim)))
+            self._pub_state.publish(self._state_cdr.encode(snapshot.take(sim, u, efforts)))
 
     @staticmethod
     def _listened(publisher: Any) -> bool:
