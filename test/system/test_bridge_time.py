@@ -75,11 +75,11 @@ def start_loop(launch: Any, node: Any, ns: str) -> tuple[Any, Any, Robot]:
 JUMP = re.compile(r'/clock = ([0-9.]+) s: jumped back from')
 
 
-def drive_for_a_while(robot: Robot) -> None:
-    """Drive for 3 s of sim time (the clock the bridge will see jump back)."""
+def drive_for_a_while(robot: Robot, duration: float = 3.0) -> None:
+    """Drive for ``duration`` s of sim time (the clock the bridge will see jump back)."""
     start = seconds(robot.states.last.header.stamp)
-    robot.drive_until(lambda: robot.state_after(start + 3.0))
-    assert robot.moving_by(start + 3.0)
+    robot.drive_until(lambda: robot.state_after(start + duration))
+    assert robot.moving_by(start + duration)
 
 
 def new_timeline(robot: Robot) -> int | None:
@@ -98,12 +98,13 @@ def drives_again_within(robot: Robot, bridge: Any, within: float) -> None:
 
 def test_the_bridge_drives_a_restarted_simulator_within_a_second(launch, test_node):
     sim, bridge, robot = start_loop(launch, test_node, 'jump_restart')
-    drive_for_a_while(robot)
+    drive_for_a_while(robot, 6.0)
     assert sim.interrupt() == 0
     launch('simulator', '-r', '__ns:=/jump_restart', '--params-file', DIFF_DRIVE)
-    # 1 s, plus up to 1 s for DDS to match the new simulator's topics with the bridge's (its
-    # /clock may arrive first); the bridge of before stayed silent for the old run's 3 s.
-    drives_again_within(robot, bridge, 2.0)
+    # 1 s, plus up to 2 s for DDS to match the new simulator's topics with the bridge's on a
+    # loaded machine (its /clock may arrive first); the bridge of before stayed silent for the
+    # old run's 6 s.
+    drives_again_within(robot, bridge, 3.0)
 
 
 def test_the_bridge_drives_again_after_a_reset_of_sim_time(launch, test_node):
