@@ -218,3 +218,16 @@ def test_odometry_from_coarse_readings_matches_the_arc():
         odom.update(np.array([(v - a * w) * t / r, (v + a * w) * t / r]))
     assert odom.pose() == pytest.approx((math.sin(1.0) * v / w, (1 - math.cos(1.0)) * v / w,
                                          1.0), abs=1e-12)
+
+
+@pytest.mark.parametrize('kind', models.KINDS)
+def test_hold_refuses_a_wrong_length_naming_the_inputs_and_keeps_the_command(kind):
+    model = models.create(kind)
+    sim = Simulation(model, JOINTS, 1e-3)
+    good = np.full(len(model.input_names), 0.01)
+    sim.hold(good)
+    for values in (good[:-1], np.append(good, 0.0)):
+        with pytest.raises(CommandError, match=f'{len(values)} values, {kind} takes '
+                                               f'{len(good)}'):
+            sim.hold(values)
+        assert sim.command.tolist() == sim.applied_input().tolist() == good.tolist()
