@@ -11,7 +11,9 @@ are really sent; this process drives every robot by cmd_vel (0.3 m/s, 0.2 rad/s,
 second; cmd_vel_timeout 2 s) and reads the simulator's diagnostics. Figures: in real time, the
 real-time factor reached, step overruns and the simulator process's CPU (% of one core); in
 fast mode, the speed (sim seconds per wall second). Each N runs twice: with the listener, and
-without it (TF only: on 2 cores the listener itself takes most of the other core). The
+without it (TF only). The simulator is pinned to one core and the listener and this driver
+to the others (``os.sched_setaffinity``), so that "within one core" is what is measured: the
+simulator process, every thread of it, on one core, its consumers elsewhere. The
 listener spins rclpy's SingleThreadedExecutor: with the EventsExecutor the simulator's
 publishing measured several times slower here (both processes then waited on each other at
 about 40 % of a core each). Medians over --repeats runs; each row gives the machine's load
@@ -29,6 +31,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from typing import Callable
 
 from ament_index_python.packages import get_package_prefix
 from diagnostic_msgs.msg import DiagnosticArray
@@ -40,24 +43,43 @@ from bench_simulator import proc_usage, ROBOT
 from mr_dynamics import fleet
 
 LISTENER = '''
-import sys, rclpy
+import sys, time, rclpy
 from nav_msgs.msg import Odometry
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 rclpy.init()
 node = rclpy.create_node('bench_fleet_listener')
+received = []
+def count(message):
+    received.append(time.monotonic())
 for k in range(1, int(sys.argv[1]) + 1):
     for kind, topic in ((Odometry, 'odom'), (JointState, 'joint_states')):
-        node.create_subscription(kind, f'/robot{k}/{topic}', lambda m: None,
-                                 qos_profile_sensor_data, raw=True)
+        node.create_subscription(kind, f'/robot{k}/{topic}', count, qos_profile_sensor_data,
+                                 raw=True)
 try:
     rclpy.spin(node)
 except KeyboardInterrupt:
     pass
+window = [t for t in received if t >= received[-1] - float(sys.argv[2])] if received else []
+print(len(window) / float(sys.argv[2]) if window else 0.0, flush=True)
 '''
 
 
-def start(count: int, mode: str, directory: str, listen: bool) -> list[subprocess.Popen]:
+def cores() -> tuple[set[int], set[int]]:
+    """Return (the simulator's core, everyone else's): one core each when there are two."""
+    available = sorted(os.sched_getaffinity(0))
+    if len(available) < 2:
+        return set(available), set(available)
+    return {available[0]}, set(available[1:])
+
+
+def pinned_to(which: set[int]) -> Callable[[], None]:
+    """Return a preexec_fn pinning the child (and every thread it starts) to ``which``."""
+    return lambda: os.sched_setaffinity(0, which)
+
+
+def start(count: int, mode: str, directory: str, listen: bool, window: float
+          ) -> list[subprocess.Popen]:
     path = os.path.join(directory, f'fleet_{count}.yaml')
     with open(path, 'w', encoding='utf-8') as stream:
         yaml.safe_dump(fleet.grid(count, ROBOT, spacing=2.0), stream)
@@ -65,17 +87,19 @@ def start(count: int, mode: str, directory: str, listen: bool) -> list[subproces
     log = open(os.path.join(directory, 'simulator.log'), 'w')
     sim = subprocess.Popen([exe, '--ros-args', '-p', f'fleet_file:={path}', '-p', f'mode:={mode}',
                             '-p', 'cmd_vel_bridge:=true', '-p', 'publish_rate:=50.0',
-                            '-p', 'cmd_vel_timeout:=2.0'], stdout=log, stderr=subprocess.STDOUT)
+                            '-p', 'cmd_vel_timeout:=2.0'], stdout=log, stderr=subprocess.STDOUT,
+                           preexec_fn=pinned_to(cores()[0]))
     if not listen:
         return [sim]
-    listener = subprocess.Popen([sys.executable, '-c', LISTENER, str(count)],
-                                stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+    listener = subprocess.Popen([sys.executable, '-c', LISTENER, str(count), str(window)],
+                                stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
+                                preexec_fn=pinned_to(cores()[1]))
     return [sim, listener]
 
 
 def run_once(node, count: int, mode: str, duration: float, warmup: float,
              directory: str, listen: bool = True) -> dict[str, float]:
-    procs = start(count, mode, directory, listen)
+    procs = start(count, mode, directory, listen, duration)
     counters: dict[str, str] = {}
 
     def on_diag(msg: DiagnosticArray) -> None:
@@ -130,7 +154,17 @@ def run_once(node, count: int, mode: str, duration: float, warmup: float,
                 proc.wait()
     return {'rtf': (sim1 - sim0) / (wall1 - wall0),
             'overrun_pct': 100.0 * (over1 - over0) / max(steps1 - steps0, 1),
-            'cpu_pct': 100.0 * (cpu1 - cpu0) / (wall1 - wall0)}
+            'cpu_pct': 100.0 * (cpu1 - cpu0) / (wall1 - wall0),
+            'received_pct': received_share(procs, count, (sim1 - sim0) / (wall1 - wall0))}
+
+
+def received_share(procs: list[subprocess.Popen], count: int, rtf: float) -> float:
+    """Share [%] of the odom + joint_states messages sent that the listener took (nan: none)."""
+    if len(procs) < 2:
+        return float('nan')
+    output = procs[1].stdout.read().split() if procs[1].stdout else []
+    sent = 2 * count * 50.0 * rtf  # per wall second
+    return 100.0 * float(output[-1]) / sent if output and sent else float('nan')
 
 
 def main() -> None:
@@ -140,15 +174,18 @@ def main() -> None:
     parser.add_argument('--warmup', type=float, default=3.0, help='ignored start-up [s]')
     parser.add_argument('--repeats', type=int, default=3, help='runs per figure (median)')
     args = parser.parse_args()
+    os.sched_setaffinity(0, cores()[1])  # this driver keeps off the simulator's core
     rclpy.init()
     node = rclpy.create_node('bench_fleet')
     print(f'fleet benchmark: diff_drive robots, dt = 1 ms RK4, cmd_vel bridged for every robot, '
           f'odom/TF/joint_states at 50 Hz per robot, each robot at its own phase; '
           f'{args.duration:g} s windows, median of {args.repeats}; {os.cpu_count()} cores; '
-          'listener: raw bytes, best effort, SingleThreadedExecutor')
+          'listener: raw bytes, best effort, SingleThreadedExecutor; simulator pinned to core '
+          f'{sorted(cores()[0])}, listener and driver to {sorted(cores()[1])}')
     print('| robots | odom + joint_states subscribed | real-time factor (realtime) | step '
-          'overruns | CPU (% of one core) | fast mode (x real time) | load |')
-    print('|---|---|---|---|---|---|---|')
+          'overruns | CPU (% of one core) | listener took (realtime) | fast mode (x real time) '
+          '| load |')
+    print('|---|---|---|---|---|---|---|---|')
     with tempfile.TemporaryDirectory() as directory:
         for count in (int(n) for n in args.sizes.split(',')):
             for listen in (True, False):
@@ -159,7 +196,8 @@ def main() -> None:
                 med = {k: statistics.median(r[k] for r in real) for k in real[0]}
                 speed = statistics.median(r['rtf'] for r in fast)
                 print(f'| {count} | {"yes" if listen else "no (TF only)"} | {med["rtf"]:.4f} | '
-                      f'{med["overrun_pct"]:.2f} % | {med["cpu_pct"]:.1f} % | {speed:.2f} | '
+                      f'{med["overrun_pct"]:.2f} % | {med["cpu_pct"]:.1f} % | '
+                      f'{med["received_pct"]:.1f} % | {speed:.2f} | '
                       f'{os.getloadavg()[0]:.1f} |', flush=True)
     node.destroy_node()
     rclpy.shutdown()

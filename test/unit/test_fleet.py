@@ -131,6 +131,21 @@ def test_a_robot_in_a_fleet_follows_the_same_doubles_as_alone(kind):
         assert member.joint_positions.tolist() == sim.joint_positions.tolist()
 
 
+def test_a_robots_view_follows_what_the_fleet_holds_after_its_odometry_step():
+    settings = fleet.FleetSettings(odometry_every=2, command_timeout=10.0)
+    crowd = fleet.Fleet(specs_of(['diff_drive'] * 2), settings)
+    assert crowd.robots_of_phase(0) == [0] and crowd.robots_of_phase(1) == [1]
+    group = crowd.groups[0]
+    crowd.step()
+    crowd.step()  # robot 0's odometry step: its Simulation was brought up to date
+    assert crowd.state(0).command.tolist() == [0.0, 0.0]
+    group.hold(np.array([True, True]), np.array([[0.1, 0.2], [0.3, 0.4]]), crowd.time_ns)
+    assert crowd.state(0).command.tolist() == [0.1, 0.3]  # the new hold, not the synced one
+    assert crowd.state(0).x.tolist() == group.x[:, 0].tolist()
+    crowd.step()
+    assert crowd.state(0).x.tolist() == group.x[:, 0].tolist()  # and the new state
+
+
 def test_one_robots_fault_leaves_the_others_untouched():
     settings = fleet.FleetSettings(odometry_every=10)
     specs = specs_of(['diff_drive'] * 3)

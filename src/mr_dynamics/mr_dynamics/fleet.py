@@ -151,6 +151,8 @@ class _Group:
         self.command_ns = np.zeros(len(sims), dtype=np.int64)
         self.commanded = np.zeros(len(sims), dtype=bool)
         self.running = np.ones(len(sims), dtype=bool)
+        #: Per column, the step count its Simulation was last brought up to (-1: out of date).
+        self._synced = [-1] * len(sims)
         self.brakes = settings.timeout_behavior == 'brake'
         self._brake_maps(sims)
 
@@ -196,13 +198,29 @@ class _Group:
     def sync_in(self, j: int, step_count: int) -> Simulation:
         """Robot j's Simulation brought up to the fleet's state, command and step count."""
         sim = self.sims[j]
-        sim.take_state(self.x[:, j].tolist(), step_count)
-        sim.command = self.u[:, j].copy()
-        sim.command_time_ns = int(self.command_ns[j]) if self.commanded[j] else None
+        if self._synced[j] != step_count:
+            self._sync(j, self.x[:, j].tolist(), self.u[:, j].copy(), step_count)
         return sim
+
+    def sync_phase(self, phase: int, step_count: int) -> list[tuple[int, Simulation]]:
+        """(column, Simulation) of the running robots of ``phase``, brought up to date."""
+        columns = [j for j in self.by_phase[phase] if self.running[j]]
+        states = self.x[:, columns].T.tolist()
+        commands = self.u[:, columns].T.copy()
+        for j, state, command in zip(columns, states, commands):
+            self._sync(j, state, command, step_count)
+        return [(j, self.sims[j]) for j in columns]
+
+    def _sync(self, j: int, state: list[float], command: FloatArray, step_count: int) -> None:
+        sim = self.sims[j]
+        sim.take_state(state, step_count)
+        sim.command = command
+        sim.command_time_ns = int(self.command_ns[j]) if self.commanded[j] else None
+        self._synced[j] = step_count
 
     def hold(self, which: FloatArray, u: FloatArray, time_ns: int) -> int:
         """Hold inputs ``u`` (m, N) for the robots ``which`` (a mask), saturated; clipped count."""
+        self._synced = [-1] * len(self.sims)
         if which.all():  # the common case: every robot
             self.u = np.clip(u, self.low, self.high)
             self.commanded.fill(True)
@@ -222,6 +240,7 @@ class _Group:
         self.commanded[j] = sim.command_time_ns is not None
         self.command_ns[j] = sim.command_time_ns or 0
         self.running[j] = not sim.fault
+        self._synced[j] = -1
 
 
 class Fleet:
@@ -330,10 +349,9 @@ class Fleet:
         """Update the odometry of the robots of ``phase`` (their Simulations; faults)."""
         faulted = []
         for group in self.groups:
-            running = group.running
-            for j in group.by_phase[phase]:
-                if running[j] and not group.sync_in(j, self.step_count).odometry_step():
-                    running[j] = False
+            for j, sim in group.sync_phase(phase, self.step_count):
+                if not sim.odometry_step():
+                    group.running[j] = False
                     faulted.append(group.members[j])
         return faulted
 
@@ -355,6 +373,10 @@ class Fleet:
         """Robot ``i``'s Simulation with the current state, to read (see :meth:`robot`)."""
         group, j = self._where[i]
         return group.sync_in(j, self.step_count)
+
+    def robots_of_phase(self, phase: int) -> list[int]:
+        """Fleet indices of the robots whose odometry runs at ``phase`` (see :meth:`phase`)."""
+        return sorted(g.members[j] for g in self.groups for j in g.by_phase[phase])
 
     def members(self, group: _Group) -> list[int]:
         """Fleet indices of the robots of ``group``, in its column order."""

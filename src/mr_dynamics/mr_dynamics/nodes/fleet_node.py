@@ -79,8 +79,7 @@ class FleetNode(SimulatorNode):
         self.frames = [(f'{name}/{p.odom_frame_id}', f'{name}/{p.base_frame_id}')
                        for name in self.fleet.names]
         #: The robots of each phase (Fleet.phase): they publish at its steps, with its odometry.
-        self.phases = [[i for i in range(len(self.frames)) if self.fleet.phase(i) == phase]
-                       for phase in range(self.publish_every)]
+        self.phases = [self.fleet.robots_of_phase(phase) for phase in range(self.publish_every)]
 
     def _make_interfaces(self) -> None:
         self._clock_cdr = cdr.ClockEncoder()
