@@ -65,12 +65,15 @@ print(len(window) / float(sys.argv[2]) if window else 0.0, flush=True)
 '''
 
 
-def cores() -> tuple[set[int], set[int]]:
+def split_cores() -> tuple[set[int], set[int]]:
     """Return (the simulator's core, everyone else's): one core each when there are two."""
     available = sorted(os.sched_getaffinity(0))
     if len(available) < 2:
         return set(available), set(available)
     return {available[0]}, set(available[1:])
+
+
+SIMULATOR_CORES, OTHER_CORES = split_cores()  # read before this process pins itself
 
 
 def pinned_to(which: set[int]) -> Callable[[], None]:
@@ -88,12 +91,12 @@ def start(count: int, mode: str, directory: str, listen: bool, window: float
     sim = subprocess.Popen([exe, '--ros-args', '-p', f'fleet_file:={path}', '-p', f'mode:={mode}',
                             '-p', 'cmd_vel_bridge:=true', '-p', 'publish_rate:=50.0',
                             '-p', 'cmd_vel_timeout:=2.0'], stdout=log, stderr=subprocess.STDOUT,
-                           preexec_fn=pinned_to(cores()[0]))
+                           preexec_fn=pinned_to(SIMULATOR_CORES))
     if not listen:
         return [sim]
     listener = subprocess.Popen([sys.executable, '-c', LISTENER, str(count), str(window)],
                                 stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
-                                preexec_fn=pinned_to(cores()[1]))
+                                preexec_fn=pinned_to(OTHER_CORES))
     return [sim, listener]
 
 
@@ -174,14 +177,14 @@ def main() -> None:
     parser.add_argument('--warmup', type=float, default=3.0, help='ignored start-up [s]')
     parser.add_argument('--repeats', type=int, default=3, help='runs per figure (median)')
     args = parser.parse_args()
-    os.sched_setaffinity(0, cores()[1])  # this driver keeps off the simulator's core
+    os.sched_setaffinity(0, OTHER_CORES)  # this driver keeps off the simulator's core
     rclpy.init()
     node = rclpy.create_node('bench_fleet')
     print(f'fleet benchmark: diff_drive robots, dt = 1 ms RK4, cmd_vel bridged for every robot, '
           f'odom/TF/joint_states at 50 Hz per robot, each robot at its own phase; '
           f'{args.duration:g} s windows, median of {args.repeats}; {os.cpu_count()} cores; '
           'listener: raw bytes, best effort, SingleThreadedExecutor; simulator pinned to core '
-          f'{sorted(cores()[0])}, listener and driver to {sorted(cores()[1])}')
+          f'{sorted(SIMULATOR_CORES)}, listener and driver to {sorted(OTHER_CORES)}')
     print('| robots | odom + joint_states subscribed | real-time factor (realtime) | step '
           'overruns | CPU (% of one core) | listener took (realtime) | fast mode (x real time) '
           '| load |')

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from mr_dynamics import batch, integrators, models
-from mr_dynamics.friction import BatchCoulomb, coulomb, TANH_IDENTITY_BELOW, TANH_ONE_FROM
-from mr_dynamics.models.base import libm_map, libm_tanh, TANH_SATURATION
+from mr_dynamics.friction import BatchCoulomb, coulomb, libm_tanh, TANH_ONE_FROM
+from mr_dynamics.models.base import libm_map
 
 STEPS = 2000
 DT = 1e-3
@@ -171,20 +171,29 @@ def test_euler_and_a_callable_input_match_the_robots_alone():
 
 def test_libm_helpers_give_math_s_doubles():
     rng = np.random.default_rng(7)
-    values = np.concatenate([rng.normal(0.0, s, 4000) for s in (1e-3, 1.0, 10.0, 40.0)]
-                            + [np.array([0.0, -0.0, TANH_SATURATION, -TANH_SATURATION,
-                                         math.inf, -math.inf, 700.0])])
+    edges = [TANH_ONE_FROM, 22.0]  # 22: fdlibm's own cut-off, from which it returns ±1 at once
+    near = [np.nextafter(e, d) for e in edges for d in (0.0, math.inf)] + edges
+    values = np.concatenate([rng.normal(0.0, s, 4000) for s in (1e-17, 1e-3, 1.0, 10.0, 40.0)]
+                            + [np.array(near), -np.array(near),
+                               np.array([0.0, -0.0, math.inf, -math.inf, 700.0, math.nan])])
     expected = np.array([math.tanh(v) for v in values])
     assert libm_tanh(values).tobytes() == expected.tobytes()
+    out = np.empty(values.shape)
+    assert libm_tanh(values, out) is out and out.tobytes() == expected.tobytes()
+    # Every element on the ramp, and none: the paths without a mask, 2-D, into out and not.
+    for part in (np.abs(values) < TANH_ONE_FROM, np.abs(values) >= TANH_ONE_FROM):
+        rows = values[part][:400].reshape(2, -1)
+        alone = np.array([math.tanh(v) for v in rows.ravel()]).reshape(rows.shape)
+        assert libm_tanh(rows).tobytes() == alone.tobytes()
+        assert libm_tanh(rows, np.empty(rows.shape)).tobytes() == alone.tobytes()
     other = rng.normal(0.0, 3.0, values.size)
-    assert libm_map(math.atan2, values, other).tolist() == [
-        math.atan2(a, b) for a, b in zip(values, other)]
+    assert libm_map(math.atan2, values, other).tobytes() == np.array(
+        [math.atan2(a, b) for a, b in zip(values, other)]).tobytes()
 
 
 def test_batch_coulomb_gives_the_scalar_doubles_on_both_sides_of_its_thresholds():
     rng = np.random.default_rng(11)
-    edges = [TANH_ONE_FROM, TANH_IDENTITY_BELOW]
-    near = [np.nextafter(e, d) for e in edges for d in (0.0, math.inf)] + edges
+    near = [np.nextafter(TANH_ONE_FROM, d) for d in (0.0, math.inf)] + [TANH_ONE_FROM]
     ratios = np.concatenate([rng.normal(0.0, s, 3000) for s in (1e-17, 1e-3, 1.0, 10.0, 30.0)]
                             + [np.array(near), -np.array(near), np.array([0.0, -0.0])])
     eps = rng.uniform(0.01, 0.1, ratios.size)
@@ -193,6 +202,8 @@ def test_batch_coulomb_gives_the_scalar_doubles_on_both_sides_of_its_thresholds(
     friction = BatchCoulomb(level, eps)
     expected = np.array([coulomb(v, f, e) for v, f, e in zip(speeds, level, eps)])
     assert friction(speeds).tobytes() == expected.tobytes()
+    out = np.empty(speeds.shape)
+    assert friction(speeds, out) is out and out.tobytes() == expected.tobytes()
     # The saturated form, copysign(level, v), holds wherever saturated() would say so.
     reached = np.abs(speeds) >= friction.saturation_speed
     assert 0 < np.count_nonzero(reached) < reached.size
@@ -237,6 +248,38 @@ def test_wheels_swept_through_the_tanh_ramp_keep_their_own_doubles(actuator,
             entered += int(np.count_nonzero(~ramp[:-1] & ramp[1:]))
             left += int(np.count_nonzero(ramp[:-1] & ~ramp[1:]))
     assert entered and left, 'no wheel went from saturated friction onto the ramp and back'
+
+
+def test_steps_of_changing_length_and_signed_zeros_keep_each_robot_s_doubles():
+    """
+    Steps of changing dt, and robots at rest with inputs and speeds of either zero sign.
+
+    The batch step rescales its RK4 weights when dt changes; robots without Coulomb or
+    rolling friction take friction level 0 in the batch, which must leave every double as
+    it is, the signs of zeros too.
+    """
+    robots = [models.create('diff_drive', coulomb_friction=c, rolling_resistance=c,
+                            viscous_friction=beta, mass=3.0 + j)
+              for j, (c, beta) in enumerate([(0.0, 0.0), (0.0, 5e-3), (0.01, 0.0),
+                                             (0.01, 5e-3), (0.0, 0.0), (0.0, 5e-3)])]
+    group = batch.Batch(robots)
+    x = group.default_states()
+    x[:, 3] = [-0.0, 0.0, -0.0, 0.0, -0.0, 0.0]
+    x[:, 4] = [0.0, -0.0, -0.0, 0.0, 0.0, -0.0]
+    u = np.array([[-0.0, 0.0], [0.0, -0.0], [-0.0, -0.0], [0.0, 0.0], [-0.0, 0.3],
+                  [0.2, -0.0]])
+    dx = group.derivative(x.T.copy(), u.T.copy()).T
+    assert dx.tobytes() == np.array([robot.f_list(x[j].tolist(), u[j].tolist())
+                                     for j, robot in enumerate(robots)]).tobytes()
+    assert (np.signbit(dx) & (dx == 0.0)).any(), 'no negative zero to compare'
+    steppers = [integrators.list_stepper(robot, 'rk4') for robot in robots]
+    alone = [row.tolist() for row in x]
+    for dt in (1e-3, 1e-3, 2.5e-4, 1e-3, 3e-3, 3e-3):
+        x = group.step(x, u, dt)
+        for j, stepper in enumerate(steppers):
+            alone[j] = stepper(alone[j], u[j].tolist(), dt)
+            alone[j][2] = models.wrap_angle(alone[j][2])
+        assert x.tobytes() == np.array(alone).tobytes()
 
 
 def test_batch_derivative_is_each_robot_s_f_list():

@@ -23,8 +23,6 @@ GRAVITY = 9.81
 #: From this |x| on, libm's tanh is exactly ±1: fdlibm's 1 - 2/(expm1(2|x|) + 2) has
 #: 2/(expm1(39) + 2) < 2.4e-17, under half the spacing of doubles below 1 (2⁻⁵⁴ = 5.6e-17).
 TANH_ONE_FROM = 19.5
-#: Below this |x|, libm's tanh is x itself (fdlibm: x (1 + x), where 1 + x rounds to 1).
-TANH_IDENTITY_BELOW = 2.0 ** -55
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -41,14 +39,40 @@ def coulomb(v: float, level: float, eps: float = 0.0) -> float:
     return level * smooth_sign(v, eps)
 
 
+def libm_tanh(values: FloatArray, out: FloatArray | None = None) -> FloatArray:
+    """
+    ``math.tanh`` of each element, bit for bit (``np.tanh`` differs in the last bit).
+
+    Exactly ±1 where |x| >= :data:`TANH_ONE_FROM`, as libm returns there; ``math.tanh``
+    element by element elsewhere (NaN included). Written into ``out`` if given (the shape
+    of ``values``), which is returned.
+    """
+    far = np.abs(values) >= TANH_ONE_FROM
+    near = values.size - int(np.count_nonzero(far))
+    if near == values.size:  # every element on the ramp: no mask
+        tanh = _libm_tanh(values.ravel(), near).reshape(values.shape)
+        if out is None:
+            return tanh
+        out[...] = tanh
+        return out
+    out = np.copysign(1.0, values, out)
+    if near:
+        ramp = ~far
+        out[ramp] = _libm_tanh(values[ramp], near)
+    return out
+
+
+def _libm_tanh(values: FloatArray, count: int) -> FloatArray:
+    """``math.tanh`` of each of the ``count`` values (1-D), element by element."""
+    return np.fromiter(map(math.tanh, values.data), float, count)
+
+
 class BatchCoulomb:
     """
     :func:`coulomb` of each element of arrays, bit for bit: ``level * math.tanh(v / eps)``.
 
-    ``level`` (>= 0) and ``eps`` (> 0) broadcast against the speeds. libm's tanh is ±1 from
-    :data:`TANH_ONE_FROM` on and its argument below :data:`TANH_IDENTITY_BELOW`, so only
-    the elements between (and NaN) call ``math.tanh`` one by one (``np.tanh`` differs from
-    libm in the last bit).
+    ``level`` (>= 0) and ``eps`` (> 0) have the shape of the speeds (no broadcasting: numpy
+    runs same-shaped operands fastest); the tanh is :func:`libm_tanh`'s.
     """
 
     def __init__(self, level: FloatArray, eps: FloatArray) -> None:
@@ -56,30 +80,18 @@ class BatchCoulomb:
         #: |v| at least this: friction ``copysign(level, v)``; |v / eps| >= 19.5 (1 - 2⁻⁵²)
         #: where level > 0, any speed where level = 0 (0 · tanh is ±0, the sign of v).
         self.saturation_speed = np.where(level > 0.0, TANH_ONE_FROM * eps, 0.0)
+        self._ratio, self._tanh, self._magnitude = (np.empty(level.shape) for _ in range(3))
+        self._reached = np.empty(level.shape, dtype=bool)
 
     def saturated(self, v: FloatArray) -> bool:
         """Whether every |v| reaches :attr:`saturation_speed` (the friction is ±level)."""
-        return bool(np.count_nonzero(np.abs(v) >= self.saturation_speed) == v.size)
+        np.greater_equal(np.abs(v, self._magnitude), self.saturation_speed, self._reached)
+        return int(np.count_nonzero(self._reached)) == v.size
 
-    def __call__(self, v: FloatArray) -> FloatArray:
-        """Friction at the speeds ``v`` [N or N·m]."""
-        ratio = v / self.eps
-        magnitude = np.abs(ratio)
-        far = magnitude >= TANH_ONE_FROM
-        between = (magnitude >= TANH_IDENTITY_BELOW) & ~far
-        count = int(np.count_nonzero(between))
-        if count == ratio.size:
-            tanh = _libm_tanh(ratio.reshape(-1), count).reshape(ratio.shape)
-        else:
-            tanh = np.where(far, np.copysign(1.0, ratio), ratio)  # NaN, tiny: the ratio itself
-            if count:
-                tanh[between] = _libm_tanh(ratio[between], count)
-        return self.level * tanh
-
-
-def _libm_tanh(values: FloatArray, count: int) -> FloatArray:
-    """``math.tanh`` of each of the ``count`` values (1-D), element by element."""
-    return np.fromiter(map(math.tanh, values.tolist()), float, count)
+    def __call__(self, v: FloatArray, out: FloatArray | None = None) -> FloatArray:
+        """Friction at the speeds ``v`` [N or N·m], into ``out`` if given (then returned)."""
+        ratio = np.divide(v, self.eps, self._ratio)
+        return np.multiply(self.level, libm_tanh(ratio, self._tanh), out)
 
 
 def viscous(v: float, coefficient: float) -> float:

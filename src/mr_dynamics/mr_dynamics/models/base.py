@@ -60,23 +60,6 @@ BatchFunction = Callable[[FloatArray, FloatArray], FloatArray]
 #: ``advance(x, u, dt) -> x_next`` for N robots on the column layout (see BatchFunction).
 BatchStep = Callable[[FloatArray, FloatArray, float], FloatArray]
 
-#: From this |x| on libm's tanh returns exactly ±1 (fdlibm; 1 - tanh(22) < 2⁻⁶²).
-TANH_SATURATION = 22.0
-
-
-def libm_tanh(values: FloatArray) -> FloatArray:
-    """
-    ``math.tanh`` of each element, bit for bit (``np.tanh`` differs in the last bit).
-
-    Exactly ±1 where |x| >= :data:`TANH_SATURATION`, as libm returns there; ``math.tanh``
-    element by element elsewhere.
-    """
-    out = np.copysign(1.0, values)
-    near = ~(np.abs(values) >= TANH_SATURATION)  # NaN falls here too
-    if near.any():
-        out[near] = np.fromiter(map(math.tanh, values[near].tolist()), float)
-    return out
-
 
 def libm_map(function: Callable[..., float], *arrays: FloatArray) -> FloatArray:
     """Apply a ``math`` function element by element: its doubles, bit for bit (e.g. atan2)."""

@@ -149,12 +149,11 @@ class DiffDrive(DifferentialWheels, WheeledModel[DiffDriveParams]):
     def batch_dynamics(cls, models: Sequence[Model[Any]]) -> BatchFunction:
         kernel = _BatchKernel(cast(Sequence[DiffDrive], models), stages=1)
         rates: FloatArray = kernel.rates[0]
-        first: FloatArray = kernel.states[:, 0]
 
         def derivative(x: FloatArray, u: FloatArray) -> FloatArray:
-            first[...] = x[2:5]
+            kernel.load(x)
             kernel.stages[0](kernel.drive(u), False)
-            kernel.pose_rates()
+            kernel.finish()
             return rates.copy()
         return derivative
 
@@ -174,38 +173,33 @@ class DiffDrive(DifferentialWheels, WheeledModel[DiffDriveParams]):
         if method != 'rk4':
             return None
         kernel = _BatchKernel(cast(Sequence[DiffDrive], models), stages=4)
-        states, rates = kernel.states, kernel.rates
-        first, scaled = states[:, 0], np.empty((3, len(models)))
-        *inner, last = kernel.stages
-        ahead = [(stage, rates[i, 2:5], states[:, i + 1]) for i, stage in enumerate(inner)]
-        k1, k2, k3, k4 = rates
-        add, multiply, two = np.add, np.multiply, np.array(2.0)
-        speculate = kernel.has_friction
+        k1, k2, k3, k4 = kernel.rates
+        stages, drive, load, check, finish = (kernel.stages, kernel.drive, kernel.load,
+                                              kernel.friction_saturated, kernel.finish)
+        add, multiply, two, sixth = np.add, np.multiply, np.array(2.0), np.array(0.0)
+        has_friction = speculate = kernel.has_friction
+        weighted = math.nan  # the dt of the weights
 
-        def run(effort: FloatArray, saturated: bool, half: FloatArray, full: FloatArray
-                ) -> None:
-            for (stage, rate, following), weight in zip(ahead, (half, half, full)):
+        def run(effort: FloatArray, saturated: bool) -> None:
+            for stage in stages:
                 stage(effort, saturated)
-                add(first, multiply(weight, rate, scaled), following)
-            last(effort, saturated)
-
-        weights: dict[float, tuple[FloatArray, FloatArray, FloatArray]] = {}
 
         def advance(x: FloatArray, u: FloatArray, dt: float) -> FloatArray:
-            nonlocal speculate
-            if dt not in weights:  # numpy scalars: cheaper operands than Python floats
-                weights.clear()
-                weights[dt] = np.array(0.5 * dt), np.array(dt / 6.0), np.array(dt)
-            half, sixth, full = weights[dt]
-            effort = kernel.drive(u)
-            first[...] = x[2:5]
-            run(effort, speculate, half, full)
-            if kernel.has_friction:
-                exact = kernel.friction_saturated()
+            nonlocal speculate, weighted
+            if dt != weighted:
+                weighted = dt
+                for weight, value in zip(kernel.weights, (0.5 * dt, 0.5 * dt, dt)):
+                    weight[...] = value
+                sixth[...] = dt / 6.0
+            effort = drive(u)
+            load(x)
+            run(effort, speculate)
+            if has_friction:
+                exact = check()
                 if speculate and not exact:
-                    run(effort, False, half, full)
+                    run(effort, False)
                 speculate = exact
-            kernel.pose_rates()
+            finish()
             total = add(k2, k3)
             multiply(total, two, total)
             add(total, k1, total)
@@ -247,97 +241,131 @@ class _BatchKernel:
     """
     :meth:`DiffDrive._dynamics` for N robots at a few stages, on preallocated rows.
 
-    ``states`` (3, stages, N) holds yaw, v, ω at each stage; ``stages[i](drive(u),
-    saturated)`` writes the rates of stage i's yaw, v, ω and wheel angles into ``rates[i]``
-    ((stages, 7, N), the state order), from ``states[1:, i]``; ``saturated``: friction
+    ``states`` (stages, 7, N) holds each stage's yaw, v, ω and copies of them, rows ``yaw v
+    ω ω ω v v``, so that every operand is a block of rows: ω ω ω v against the factors -a,
+    a, m b, -m b, then v v and ω ω. ``stages[i](drive(u), saturated)`` writes stage i's
+    rates of yaw, v and ω into ``rates[i]`` ((stages, 7, N), the state order) and its wheel
+    rates into a contiguous block, from ``states[i]``, then (but the last) stage i + 1's
+    yaw, v, ω: stage 0's plus ``weights[i]`` times those rates; ``saturated``: friction
     ±level without tanh (exact only if :meth:`friction_saturated` then holds).
-    :meth:`pose_rates` fills those of x and y of every stage at once (they do not feed
-    back). Each element is the arithmetic of ``_dynamics`` for its robot and wheel; the
-    wheels are (2, N) rows, left then right; every operand has the shape of its result and
-    every output is preallocated (numpy's broadcasting, Python-float operands and new views
-    cost more than the arithmetic itself at N ~ 100).
+    :meth:`finish` copies the wheel rates into ``rates`` and fills the rates of x and y of
+    every stage at once (they do not feed back). Each element is the arithmetic of
+    ``_dynamics`` for its robot and wheel (v - a ω as v + (-a) ω: the same double); the
+    wheels are (2, N) rows, left then right; every operand is contiguous and has the shape
+    of its result, and every output is preallocated (numpy's broadcasting, strided
+    operands, Python-float operands and new views cost more than the arithmetic at N ~ 100).
     """
 
     def __init__(self, robots: Sequence[DiffDrive], stages: int) -> None:
         n = len(robots)
-        self.states = np.empty((3, stages, n))
+        self.states = np.empty((stages, 7, n))
         self.rates = np.empty((stages, 7, n))
-        self._wheel_speeds = self.rates[:, 5:7]
+        self._first = self.states[0]
+        # The wheel rates of every stage, contiguous (for the saturation check), and the
+        # strided rows of ``rates`` they are copied to.
+        self._wheels, self._wheels_to = np.empty((stages, 2, n)), self.rates[:, 5:7]
+        # Yaw and v of every stage, then their cos and sin, as (2, stages, N) blocks, and
+        # the strided views they are copied from and to.
+        pose, self._trig = np.empty((2, stages, n)), np.empty((2, stages, n))
+        self._yaw, self._speed = pose
+        self._pose_from, self._pose_to = self.states[:, :2], pose.transpose(1, 0, 2)
+        self._xy_from, self._xy_to = self._trig.transpose(1, 0, 2), self.rates[:, :2]
         self._radius = _rows([m.params.wheel_radius for m in robots])
-        self._half_track = np.array([m.half_track for m in robots])
+        a = [m.half_track for m in robots]
+        self._half_track = np.array(a)
         self._beta = _rows([m.params.viscous_friction for m in robots])
         mb = [m.mass_offset for m in robots]
-        # [m b, -m b] [ω, v] ω: the m b ω ω of dv/dt and the -(m b v ω) of dω/dt
-        self._offset = _rows(mb, [-b for b in mb])
+        # [-a, a, m b, -m b] [ω, ω, ω, v]: the levers ∓a ω of the wheels, the m b ω of dv/dt
+        # and the -m b v of dω/dt (each then times ω)
+        self._factors = np.array([[-h for h in a], a, mb, [-b for b in mb]], dtype=float)
         self._masses = _rows([m.effective_mass for m in robots],
                              [m.effective_inertia for m in robots])
+        # Robots without Coulomb or rolling friction take level 0: 0 · tanh(ω/ε) is ±0 with
+        # the sign of ω, and subtracting it leaves the net torque's doubles as they are.
         self._friction = BatchCoulomb(_rows([m._breakaway for m in robots]),
                                       _rows([m.params.friction_smoothing for m in robots]))
-        self._sticks = self._friction.level != 0.0
         # The same friction over the wheels of every stage (shaped so, not broadcast).
         self._every_stage = BatchCoulomb(*(np.tile(p, (stages, 1, 1)) for p in (
             self._friction.level, self._friction.eps)))
-        self.has_friction = bool(self._sticks.any())
+        self.has_friction = bool((self._friction.level != 0.0).any())
         actuators = [m.actuator for m in robots]
         self._torque = type(actuators[0]).batch_torque(actuators, wheels=2)
         self._per_stage = actuators[0].torque_depends_on_speed
         self._rest = np.zeros((2, n))
+        #: The weight (0-d) of stage i's rates in stage i + 1's yaw, v, ω (the caller sets it).
+        self.weights = [np.array(math.nan) for _ in range(stages - 1)]
         self.stages = [self._stage(i) for i in range(stages)]
 
     def drive(self, u: FloatArray) -> FloatArray:
         """Return the inputs (2, N) as the stages take them: torques saturated if rate-free."""
         return u if self._per_stage else self._torque(u, self._rest)
 
+    def load(self, x: FloatArray) -> None:
+        """Take the first stage's yaw, v, ω (and their copies) from the states ``x`` (7, N)."""
+        first = self._first
+        first[:3] = x[2:5]
+        first[3:5] = first[2]
+        first[5:7] = first[1]
+
     def friction_saturated(self) -> bool:
         """Whether every wheel of every stage was beyond the tanh ramp (friction ±level)."""
-        return self._every_stage.saturated(self._wheel_speeds)
+        return self._every_stage.saturated(self._wheels)
 
-    def pose_rates(self) -> None:
-        """dx/dt = v cos(yaw), dy/dt = v sin(yaw) of every stage, from ``states``."""
-        yaw, v = self.states[0], self.states[1]
-        np.multiply(v, np.cos(yaw), self.rates[:, 0])
-        np.multiply(v, np.sin(yaw), self.rates[:, 1])
+    def finish(self) -> None:
+        """Complete ``rates``: the wheel rates and dx/dt = v cos(yaw), dy/dt = v sin(yaw)."""
+        self._wheels_to[...] = self._wheels
+        yaw, v, (cos, sin) = self._yaw, self._speed, self._trig
+        self._pose_to[...] = self._pose_from
+        np.cos(yaw, cos)
+        np.sin(yaw, sin)
+        np.multiply(v, cos, cos)
+        np.multiply(v, sin, sin)
+        self._xy_to[...] = self._xy_from
 
     def _stage(self, i: int) -> Callable[[FloatArray, bool], None]:
-        """Build the rates of stage ``i`` (see the class), every view and buffer bound once."""
-        radius, half_track, beta, offset, masses = (self._radius, self._half_track, self._beta,
-                                                    self._offset, self._masses)
-        friction, level, sticks = self._friction, self._friction.level, self._sticks
-        all_stick = bool(sticks.all())
+        """Build stage ``i`` (see the class), every view and buffer bound once."""
+        radius, half_track, beta, factors, masses = (self._radius, self._half_track,
+                                                     self._beta, self._factors, self._masses)
+        friction, level = self._friction, self._friction.level
         has_friction, torque, per_stage = self.has_friction, self._torque, self._per_stage
-        v, w, spin = self.states[1, i], self.states[2, i], self.states[2:0:-1, i]  # spin: ω, v
-        wheels, left, right = self.rates[i, 5:7], self.rates[i, 5], self.rates[i, 6]
-        accelerations, yaw_rate = self.rates[i, 3:5], self.rates[i, 2]
+        state = self.states[i]
+        w, spins, w_w, v_v = state[2], state[2:6], state[3:5], state[5:7]
+        wheels, accelerations, yaw_rate = self._wheels[i], self.rates[i, 3:5], self.rates[i, 2]
         n = len(half_track)
-        lever, net, forces, coupling, rubbing = (np.empty(n), np.empty((2, n)),
-                                                 np.empty((2, n)), np.empty((2, n)),
-                                                 np.empty((2, n)))
+        products, net, forces, rubbing = (np.empty((4, n)), np.empty((2, n)), np.empty((2, n)),
+                                          np.empty((2, n)))
+        levers, coupling = products[:2], products[2:]
         net_l, net_r, sum_lr, diff_rl = net[0], net[1], forces[0], forces[1]
-        coupling_v, coupling_w = coupling[0], coupling[1]
         add, subtract, multiply, divide, copysign = (np.add, np.subtract, np.multiply,
                                                      np.divide, np.copysign)
+        stepping = i + 1 < len(self.states)
+        if stepping:  # to the next stage: its yaw, v, ω, then its copies of ω and v
+            weight, rates, first, scaled = (self.weights[i], self.rates[i, 2:5],
+                                            self.states[0, :3], np.empty((3, n)))
+            following = self.states[i + 1]
+            ahead, next_w, next_w_w, next_v, next_v_v = (following[:3], following[2],
+                                                         following[3:5], following[1],
+                                                         following[5:7])
 
         def stage(effort: FloatArray, saturated: bool) -> None:
-            multiply(half_track, w, lever)
-            subtract(v, lever, left)
-            add(v, lever, right)
+            multiply(factors, spins, products)
+            add(v_v, levers, wheels)
             divide(wheels, radius, wheels)
             multiply(beta, wheels, net)
             subtract(torque(effort, wheels) if per_stage else effort, net, net)
-            if has_friction:  # only the robots with Coulomb or rolling friction, as _dynamics
-                rub = copysign(level, wheels, rubbing) if saturated else friction(wheels)
-                if all_stick:
-                    subtract(net, rub, net)
-                else:
-                    net[...] = np.where(sticks, net - rub, net)
+            if has_friction:
+                subtract(net, copysign(level, wheels, rubbing) if saturated else
+                         friction(wheels, rubbing), net)
             add(net_l, net_r, sum_lr)
             subtract(net_r, net_l, diff_rl)
             multiply(half_track, diff_rl, diff_rl)
             divide(forces, radius, forces)
-            multiply(offset, spin, coupling)
-            multiply(coupling_v, w, coupling_v)
-            multiply(coupling_w, w, coupling_w)
+            multiply(coupling, w_w, coupling)
             add(forces, coupling, forces)
             divide(forces, masses, accelerations)
             yaw_rate[...] = w
+            if stepping:
+                add(first, multiply(weight, rates, scaled), ahead)
+                next_w_w[...] = next_w
+                next_v_v[...] = next_v
         return stage

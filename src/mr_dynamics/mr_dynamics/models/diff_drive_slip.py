@@ -35,10 +35,10 @@ import numpy as np
 
 from ._common import (ActuatedParams, wheel_inertia_field, wheel_radius_field,
                       wheel_separation_field)
-from .base import (BatchFunction, DifferentialWheels, FloatArray, libm_map, libm_tanh,
-                   ListFunction, Model, register, WheeledModel)
+from .base import (BatchFunction, DifferentialWheels, FloatArray, libm_map, ListFunction,
+                   Model, register, WheeledModel)
 from ..actuators import WheelTorque
-from ..friction import GRAVITY
+from ..friction import GRAVITY, libm_tanh
 from ..params import param
 
 #: One tyre's (F_x [N], F_y [N], slip ratio κ, slip angle α [rad]).
