@@ -31,6 +31,7 @@ setup(
             'plot = mr_dynamics.tools.plot:main',
             'sysid_run = mr_dynamics.nodes.sysid_run_node:main',
             'identify = mr_dynamics.tools.identify:main',
+            'teleop = mr_dynamics.nodes.teleop_node:main',
         ],
     },
 )
