@@ -80,6 +80,7 @@ def test_the_drive_example_is_the_one_in_the_readme():
 def test_the_node_parameter_tables_are_current():
     from mr_dynamics.bridge import BridgeParams
     from mr_dynamics.node_params import SimulatorParams
+    from mr_dynamics.teleop import TeleopParams
     from mr_dynamics.tools.params_doc import node_markdown
-    for schema in (SimulatorParams, BridgeParams):
+    for schema in (SimulatorParams, BridgeParams, TeleopParams):
         assert node_markdown(schema) in readme(), schema.__name__

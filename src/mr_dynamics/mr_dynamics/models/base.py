@@ -11,6 +11,7 @@ states: their twist and wheel speeds come from the input, so those methods take 
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from typing import Any, Callable, cast, ClassVar, Generic, Protocol, Sequence, TypeVar
@@ -59,6 +60,97 @@ ListStep = Callable[[list[float], list[float], float], list[float]]
 BatchFunction = Callable[[FloatArray, FloatArray], FloatArray]
 #: ``advance(x, u, dt) -> x_next`` for N robots on the column layout (see BatchFunction).
 BatchStep = Callable[[FloatArray, FloatArray, float], FloatArray]
+#: A point or direction (x, y, z) in base_link [m or 1].
+Vector3 = tuple[float, float, float]
+#: Inertia tensor (ixx, iyy, izz, ixy, ixz, iyz) [kg·m²], base_link axes.
+Inertia = tuple[float, float, float, float, float, float]
+
+
+@dataclasses.dataclass(frozen=True)
+class Body:
+    """
+    A rigid part fixed to base_link (REP-105: x forward, y left, z up), as the model counts it.
+
+    ``mass`` [kg] at ``com`` (x, y, z) [m] in base_link, ``inertia`` about the centre of mass
+    in base_link axes. Planar kinds give only the yaw inertia (roll and pitch do not enter
+    their equations: 0) and put the centre of mass in the ground plane (its height does not
+    either).
+    """
+
+    name: str
+    mass: float
+    com: Vector3
+    inertia: Inertia
+
+    @classmethod
+    def planar(cls, mass: float, yaw_inertia: float, ahead: float = 0.0) -> Body:
+        """
+        Return the chassis of a planar kind: ``mass`` [kg], ``yaw_inertia`` [kg·m²].
+
+        The yaw inertia is about the centre of mass, ``ahead`` [m] of base_link on its x axis.
+        """
+        return cls('chassis', mass, (ahead, 0.0, 0.0), (0.0, 0.0, yaw_inertia, 0.0, 0.0, 0.0))
+
+
+@dataclasses.dataclass(frozen=True)
+class Wheel:
+    """
+    A spinning part on a continuous joint from base_link: a wheel, or a reaction wheel.
+
+    ``joint`` is its index among the model's ``wheel_joint_names`` (a robot file may rename
+    the joints); ``position`` (x, y, z) [m] its centre in base_link; ``axis`` the unit spin
+    axis in base_link, positive as the model's wheel speed. ``spin_inertia`` [kg·m²] is the
+    inertia about the axle the dynamics use (drivetrain's reflected inertia included);
+    ``mass`` [kg] and ``diametral_inertia`` [kg·m²] are 0 where the model lumps them into a
+    body. ``radius`` [m]: rolling radius, None for a wheel off the ground.
+    """
+
+    joint: int
+    link: str
+    radius: float | None
+    position: Vector3
+    axis: Vector3
+    spin_inertia: float
+    mass: float = 0.0
+    diametral_inertia: float = 0.0
+
+
+@dataclasses.dataclass(frozen=True)
+class Steering:
+    """
+    A steered wheel on a revolute joint from base_link (its spin is not a state of the model).
+
+    ``joint``: index among ``wheel_joint_names``; ``position`` [m] where the steering ``axis``
+    (unit, positive turns left) meets the wheel centre; the angle stays within ±``limit``
+    [rad], turning at most ``max_rate`` [rad/s]; ``radius`` [m] of the massless wheel, whose
+    axle is ``axle`` (unit, base_link) at zero angle.
+    """
+
+    joint: int
+    link: str
+    radius: float
+    position: Vector3
+    axis: Vector3
+    limit: float
+    max_rate: float
+    axle: Vector3 = (0.0, 1.0, 0.0)
+
+
+def differential_wheels(radius: float, half_track: float, spin_inertia: float
+                        ) -> tuple[Wheel, Wheel]:
+    """Left and right wheels (joints 0, 1) at y = ±half_track [m], spinning about +y."""
+    y_axis = (0.0, 1.0, 0.0)
+    return (Wheel(0, 'left_wheel', radius, (0.0, half_track, radius), y_axis, spin_inertia),
+            Wheel(1, 'right_wheel', radius, (0.0, -half_track, radius), y_axis, spin_inertia))
+
+
+@dataclasses.dataclass(frozen=True)
+class RobotDescription:
+    """What a model declares about its parts: the bodies, wheels and steering it counts."""
+
+    bodies: tuple[Body, ...]
+    wheels: tuple[Wheel, ...]
+    steering: tuple[Steering, ...] = ()
 
 
 def libm_map(function: Callable[..., float], *arrays: FloatArray) -> FloatArray:
@@ -174,6 +266,15 @@ class Model(Generic[P]):
     def velocity_feedforward(self) -> float:
         """Input per wheel rad/s that holds a wheel's speed unloaded (K_e N for DC motors)."""
         return 0.0
+
+    def robot_description(self) -> RobotDescription:
+        """
+        Return the parts the model counts: bodies, wheels and steering, in base_link.
+
+        Their masses sum to the model's mass and their inertias to its inertia (each kind
+        says where it lumps wheels into the chassis). :mod:`mr_dynamics.urdf` writes it out.
+        """
+        raise NotImplementedError(f'{self.kind}: no robot description')
 
     def no_slip_equivalent(self) -> tuple[Model[Any], list[int]] | None:
         """

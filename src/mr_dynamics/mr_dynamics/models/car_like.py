@@ -33,7 +33,8 @@ import numpy as np
 
 from ._common import (ActuatedParams, motor_field, torque_field, wheel_inertia_field,
                       wheel_radius_field)
-from .base import FloatArray, ListFunction, register, WheeledModel
+from .base import (Body, FloatArray, ListFunction, register, RobotDescription, Steering, Wheel,
+                   WheeledModel)
 from ..actuators import DCMotorParams, TorqueActuatorParams, WheelTorque
 from ..friction import GRAVITY
 from ..params import param
@@ -256,3 +257,22 @@ class CarLike(WheeledModel[CarLikeParams]):
         angle = math.atan(yaw_rate * p.wheelbase / speed)
         clamped = min(max(angle, -p.max_steering_angle), p.max_steering_angle)
         return clamped / p.steering_gain, clamped == angle
+
+    def robot_description(self) -> RobotDescription:
+        """
+        Chassis of the whole mass m, the rear wheel and the steered front wheel (bicycle).
+
+        The chassis holds every mass (G b ahead of base_link, yaw inertia I_G); the rear wheel,
+        on the centre line at base_link, stands for the driven axle with its spin inertia I_0
+        (wheels plus the actuator's reflected inertia); the front wheel, L ahead, is massless
+        and does not spin in the model: it turns on the steering joint within the steering
+        limit, at most 2 ψ_max / τ_s (the servo's rate from one limit to the other).
+        """
+        p = self.params
+        r = p.wheel_radius
+        rear = Wheel(0, 'rear_wheel', r, (0.0, 0.0, r), (0.0, 1.0, 0.0), self.total_wheel_inertia)
+        front = Steering(self.steering_joints[0], 'front_wheel', r, (p.wheelbase, 0.0, r),
+                         (0.0, 0.0, 1.0), p.max_steering_angle,
+                         2.0 * p.max_steering_angle / p.steering_time_constant)
+        return RobotDescription((Body.planar(p.mass, p.inertia, p.cog_offset),), (rear,),
+                                (front,))

@@ -31,8 +31,9 @@ import numpy as np
 
 from ._common import (ActuatedParams, wheel_inertia_field, wheel_radius_field,
                       wheel_separation_field)
-from .base import (BatchFunction, BatchStep, DifferentialWheels, FloatArray, fused_rk4,
-                   ListFunction, ListStep, Model, register, WheeledModel)
+from .base import (BatchFunction, BatchStep, Body, differential_wheels, DifferentialWheels,
+                   FloatArray, fused_rk4, ListFunction, ListStep, Model, register,
+                   RobotDescription, WheeledModel)
 from ..actuators import WheelTorque
 from ..friction import BatchCoulomb, GRAVITY, smooth_sign
 from ..params import param
@@ -230,6 +231,18 @@ class DiffDrive(DifferentialWheels, WheeledModel[DiffDriveParams]):
         m1 = p.mass * r * r / 4.0 + iq * r * r / (4.0 * a * a) + i0
         m2 = p.mass * r * r / 4.0 - iq * r * r / (4.0 * a * a)
         return np.array([[m1, m2], [m2, m1]]), p.mass * p.cog_offset * r ** 3 / (4.0 * a * a)
+
+    def robot_description(self) -> RobotDescription:
+        """
+        Chassis of the whole mass m (the wheel masses lumped in, as the model counts them).
+
+        Its centre of mass G is b ahead of base_link with yaw inertia I_G; the wheels carry
+        only their spin inertia I_0 (bare wheel plus the actuator's reflected inertia).
+        """
+        p = self.params
+        return RobotDescription((Body.planar(p.mass, p.inertia, p.cog_offset),),
+                                differential_wheels(p.wheel_radius, self.half_track,
+                                                    self.total_wheel_inertia))
 
 
 def _rows(values: Sequence[float], *more: Sequence[float]) -> FloatArray:

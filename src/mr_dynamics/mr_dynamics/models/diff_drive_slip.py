@@ -35,8 +35,8 @@ import numpy as np
 
 from ._common import (ActuatedParams, wheel_inertia_field, wheel_radius_field,
                       wheel_separation_field)
-from .base import (BatchFunction, DifferentialWheels, FloatArray, libm_map, ListFunction,
-                   Model, register, WheeledModel)
+from .base import (BatchFunction, Body, differential_wheels, DifferentialWheels, FloatArray,
+                   libm_map, ListFunction, Model, register, RobotDescription, WheeledModel)
 from ..actuators import WheelTorque
 from ..friction import GRAVITY, libm_tanh
 from ..params import param
@@ -268,3 +268,16 @@ class DiffDriveSlip(DifferentialWheels, WheeledModel[DiffDriveSlipParams]):
         forces = self.tyre_forces(self._split(x)[0])
         return ([f[2] for f in forces], [f[3] for f in forces],
                 [(f[0], f[1], self.wheel_load) for f in forces])
+
+    def robot_description(self) -> RobotDescription:
+        """
+        Chassis of the whole mass m (the wheel masses lumped in, as the model counts them).
+
+        Its centre of mass G is b ahead of base_link with yaw inertia I_G; the wheels carry
+        only their spin inertia I_0 (bare wheel plus the actuator's reflected inertia). The
+        caster only carries load: it has no mass or joint of its own.
+        """
+        p = self.params
+        return RobotDescription((Body.planar(p.mass, p.inertia, p.cog_offset),),
+                                differential_wheels(p.wheel_radius, self.half_track,
+                                                    self.total_wheel_inertia))

@@ -25,8 +25,9 @@ from typing import Any, cast, Sequence, TYPE_CHECKING
 import numpy as np
 
 from ._common import wheel_radius_field, wheel_separation_field
-from .base import (BatchFunction, ClosureDynamics, DifferentialWheels, FloatArray, fused_rk4,
-                   ListFunction, ListStep, Model, register, Twist)
+from .base import (BatchFunction, Body, ClosureDynamics, differential_wheels, DifferentialWheels,
+                   FloatArray, fused_rk4, ListFunction, ListStep, Model, register,
+                   RobotDescription, Twist)
 from ..params import param, ParamsBase
 
 if TYPE_CHECKING:
@@ -177,6 +178,18 @@ class FirstOrder(DifferentialWheels, ClosureDynamics, Model[FirstOrderParams]):
         lost = (p.mass * v * v / p.linear_time_constant
                 + p.inertia * w * w / p.angular_time_constant)
         return supplied, lost
+
+    def robot_description(self) -> RobotDescription:
+        """
+        Chassis with the energy report's effective mass m_v and yaw inertia I_ω, at base_link.
+
+        These lump the wheels' spin (m_v = m + 2 I_0/r², I_ω = I_Q + 2 a² I_0/r²), so the two
+        wheels are massless and have no spin inertia: the URDF's kinetic energy is the
+        model's. A chassis of mass 0 has no inertial in the URDF (see :mod:`mr_dynamics.urdf`).
+        """
+        p = self.params
+        return RobotDescription((Body.planar(p.mass, p.inertia),),
+                                differential_wheels(p.wheel_radius, self.half_track, 0.0))
 
 
 def from_dc_drive(model: DiffDrive) -> FirstOrderParams:

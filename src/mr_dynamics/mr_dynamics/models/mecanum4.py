@@ -24,7 +24,7 @@ import math
 import numpy as np
 
 from ._common import wheel_radius_field
-from .base import FloatArray, register
+from .base import Body, FloatArray, register, RobotDescription, Wheel
 from .holonomic import HolonomicParams, HolonomicWheeledModel
 from ..params import param
 
@@ -61,3 +61,19 @@ class Mecanum4(HolonomicWheeledModel[Mecanum4Params]):
             tan_gamma = sign * t
             rows.append([1.0, tan_gamma, -y + tan_gamma * x])
         return np.array(rows) / p.wheel_radius
+
+    def robot_description(self) -> RobotDescription:
+        """
+        Chassis of the whole mass m (the wheel masses lumped in, as the model counts them).
+
+        Its centre of mass is at base_link (yaw inertia I_z); each wheel, at (±l_x, ±l_y),
+        spins about +y (rolling forward) with its spin inertia I_0 (wheel plus the actuator's
+        reflected inertia); the rollers have no joints.
+        """
+        p = self.params
+        r, lx, ly = p.wheel_radius, 0.5 * p.wheelbase, 0.5 * p.wheel_separation
+        corners = ((lx, ly), (lx, -ly), (-lx, ly), (-lx, -ly))  # the order of wheel_labels
+        wheels = tuple(Wheel(i, f'{label}_wheel', r, (x, y, r), (0.0, 1.0, 0.0),
+                             self.total_wheel_inertia)
+                       for i, (label, (x, y)) in enumerate(zip(self.wheel_labels, corners)))
+        return RobotDescription((Body.planar(p.mass, p.inertia),), wheels)

@@ -22,7 +22,7 @@ import math
 import numpy as np
 
 from ._common import motor_field, torque_field, wheel_inertia_field, wheel_radius_field
-from .base import FloatArray, register
+from .base import Body, FloatArray, register, RobotDescription, Wheel
 from .holonomic import HolonomicParams, HolonomicWheeledModel
 from ..actuators import DCMotorParams, TorqueActuatorParams
 from ..params import param, vector
@@ -68,3 +68,19 @@ class Omni3(HolonomicWheeledModel[Omni3Params]):
         p = self.params
         return np.array([[-math.sin(t), math.cos(t), p.robot_radius]
                          for t in p.wheel_angles]) / p.wheel_radius
+
+    def robot_description(self) -> RobotDescription:
+        """
+        Chassis of the whole mass m (the wheel masses lumped in, as the model counts them).
+
+        Its centre of mass is at base_link (yaw inertia I_v); wheel i, at D (cos θ_i, sin θ_i),
+        spins about -(cos θ_i, sin θ_i) (towards the centre: positive spin rolls it along
+        (-sin θ_i, cos θ_i)) with its spin inertia I_0 (wheel plus the actuator's reflected
+        inertia); the rollers have no joints.
+        """
+        p = self.params
+        r, d = p.wheel_radius, p.robot_radius
+        wheels = tuple(Wheel(i, label, r, (d * math.cos(t), d * math.sin(t), r),
+                             (-math.cos(t), -math.sin(t), 0.0), self.total_wheel_inertia)
+                       for i, (label, t) in enumerate(zip(self.wheel_labels, p.wheel_angles)))
+        return RobotDescription((Body.planar(p.mass, p.inertia),), wheels)

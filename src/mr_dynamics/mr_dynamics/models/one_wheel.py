@@ -54,7 +54,8 @@ from typing import Callable, Sequence
 import numpy as np
 
 from . import one_wheel_equations as equations
-from .base import ClosureDynamics, FloatArray, ListFunction, Model, register, Twist
+from .base import (Body, ClosureDynamics, FloatArray, ListFunction, Model, register,
+                   RobotDescription, Twist, Wheel)
 from ..friction import GRAVITY
 from ..params import param, ParamsBase
 
@@ -358,3 +359,22 @@ class OneWheel(ClosureDynamics, Model[OneWheelParams]):
         spin_rate = float(x[SPIN_RATE])
         supplied = drive * spin_rate + reaction * float(x[ROTOR_RATE])
         return supplied, self.rolling_torque(spin_rate) * spin_rate * math.cos(float(x[LEAN]))
+
+    def robot_description(self) -> RobotDescription:
+        """
+        Carrier, disk and reaction wheel, every centre of mass at the disk centre (0, 0, R).
+
+        base_link is the lean frame at the contact point: the carrier is fixed to it (I_cx,
+        I_cy, I_cz about x, y, z); the disk spins about +y (J_D; I_D about a diameter), the
+        rotor about +x (J_w; I_w transverse). Their masses sum to m_t.
+        """
+        p = self.params
+        centre = (0.0, 0.0, p.wheel_radius)
+        carrier = Body('carrier', p.carrier_mass, centre,
+                       (p.carrier_roll_inertia, p.carrier_pitch_inertia, p.carrier_yaw_inertia,
+                        0.0, 0.0, 0.0))
+        disk = Wheel(0, 'wheel', p.wheel_radius, centre, (0.0, 1.0, 0.0),
+                     p.wheel_axial_inertia, p.wheel_mass, p.wheel_diametral_inertia)
+        rotor = Wheel(1, 'reaction_wheel', None, centre, (1.0, 0.0, 0.0), p.rotor_inertia,
+                      p.rotor_mass, p.rotor_transverse_inertia)
+        return RobotDescription((carrier,), (disk, rotor))

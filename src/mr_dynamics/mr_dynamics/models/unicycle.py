@@ -23,8 +23,8 @@ from typing import Any, cast, Sequence
 import numpy as np
 
 from ._common import wheel_radius_field, wheel_separation_field
-from .base import (BatchFunction, ClosureDynamics, DifferentialWheels, FloatArray, ListFunction,
-                   ListStep, Model, register, Twist)
+from .base import (BatchFunction, Body, ClosureDynamics, differential_wheels, DifferentialWheels,
+                   FloatArray, ListFunction, ListStep, Model, register, RobotDescription, Twist)
 from ..params import param, ParamsBase
 
 
@@ -167,6 +167,17 @@ class Unicycle(DifferentialWheels, ClosureDynamics, Model[UnicycleParams]):
 
     def power(self, x: FloatArray, u: FloatArray) -> tuple[float, float]:
         return 0.0, 0.0
+
+    def robot_description(self) -> RobotDescription:
+        """
+        Chassis with the energy report's mass and yaw inertia, and two massless wheels.
+
+        Kinematic: nothing here has dynamics; a chassis of mass 0 has no inertial in the URDF
+        (see :mod:`mr_dynamics.urdf`). The wheels have no spin inertia.
+        """
+        p = self.params
+        return RobotDescription((Body.planar(p.mass, p.inertia),),
+                                differential_wheels(p.wheel_radius, self.half_track, 0.0))
 
 
 def exact_step(x: FloatArray, v: float, omega: float, dt: float) -> FloatArray:

@@ -16,6 +16,7 @@ from ..actuators import DCMotorParams, TorqueActuatorParams
 from ..bridge import AXIS_PARAMETERS, BridgeParams
 from ..control import AXES
 from ..node_params import SimulatorParams
+from ..teleop import TeleopParams
 from ..params import describe
 
 
@@ -88,9 +89,10 @@ def node_markdown(cls: Any) -> str:
 
 
 def main() -> None:
-    """Print the section named on the command line: kinds (default), simulator or bridge."""
+    """Print the section named on the command line: kinds (default), simulator, bridge, teleop."""
     which = sys.argv[1] if len(sys.argv) > 1 else 'kinds'
-    schemas: dict[str, Any] = {'simulator': SimulatorParams, 'bridge': BridgeParams}
+    schemas: dict[str, Any] = {'simulator': SimulatorParams, 'bridge': BridgeParams,
+                               'teleop': TeleopParams}
     if which != 'kinds' and which not in schemas:
         sys.exit(f'params_doc: section = {which!r}: must be one of kinds, '
                  f'{", ".join(schemas)}')
