@@ -16,8 +16,8 @@ from ..actuators import DCMotorParams, TorqueActuatorParams
 from ..bridge import AXIS_PARAMETERS, BridgeParams
 from ..control import AXES
 from ..node_params import SimulatorParams
-from ..teleop import TeleopParams
 from ..params import describe
+from ..teleop import TeleopParams
 
 
 def _value(value: Any) -> str:
