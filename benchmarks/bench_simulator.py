@@ -6,10 +6,11 @@
 Runs the simulator as a real process (default robot, default publishing; a listener process
 subscribes to /clock, odom, /tf, joint_states and robot_state, taking the bytes) and measures,
 from the simulator's diagnostics after a warm-up: achieved real-time factor (sim time advanced /
-wall time), step overruns, CPU use
-of the process (share of one core, from /proc) and resident-memory growth; then the same in
-'fast' mode (as fast as possible); then the model step alone in-process. Each figure is the
-median over --repeats runs.
+wall time), step overruns, CPU use of the process (share of one core, from /proc),
+resident-memory growth and the share of the outputs that reached the listener (from its
+counts and stamps); then the same in 'fast' mode (as fast as possible); then the model step
+alone in-process. Each figure is the median over --repeats runs (each run's real-time factor
+is printed too: on a shared machine they spread).
 
     scripts/bench.sh benchmarks/bench_simulator.py --duration 60 --repeats 3
 """
@@ -17,15 +18,17 @@ median over --repeats runs.
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import signal
 import statistics
 import subprocess
 import sys
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray
 
 from mr_dynamics import config, integrators
 
@@ -44,8 +47,12 @@ def proc_usage(pid: int) -> tuple[float, int]:
     return (int(fields[11]) + int(fields[12])) / TICKS, resident
 
 
+# Each subscription counts its messages and keeps the first and last stamp (the header stamp's
+# offset in the CDR bytes: after the encapsulation, and after the transform count for /tf).
 LISTENER = """
+import json, struct
 import rclpy
+from rclpy.executors import ExternalShutdownException
 from rclpy.qos import QoSProfile
 from mr_dynamics_msgs.msg import RobotState
 from nav_msgs.msg import Odometry
@@ -54,13 +61,44 @@ from sensor_msgs.msg import JointState
 from tf2_msgs.msg import TFMessage
 rclpy.init()
 node = rclpy.create_node('bench_listener')
-for kind, topic, depth in ((Clock, '/clock', 10), (Odometry, '/bench/odom', 10),
-                           (TFMessage, '/tf', 100), (JointState, '/bench/joint_states', 10),
-                           (RobotState, '/bench/robot_state', 10)):
-    node.create_subscription(kind, topic, lambda m: None, QoSProfile(depth=depth), raw=True)
+seen = {}
+def counter(topic, offset):
+    seen[topic] = [0, None, None]
+    def take(data):
+        record = seen[topic]
+        sec, nanosec = struct.unpack_from('<iI', data, offset)
+        record[0] += 1
+        record[1] = sec * 10 ** 9 + nanosec if record[1] is None else record[1]
+        record[2] = sec * 10 ** 9 + nanosec
+    return take
+for kind, topic, depth, offset in ((Clock, '/clock', 10, 4), (Odometry, '/bench/odom', 10, 4),
+                                   (TFMessage, '/tf', 100, 8),
+                                   (JointState, '/bench/joint_states', 10, 4),
+                                   (RobotState, '/bench/robot_state', 10, 4)):
+    node.create_subscription(kind, topic, counter(topic, offset), QoSProfile(depth=depth),
+                             raw=True)
 print('ready', flush=True)
-rclpy.spin(node)
+try:
+    rclpy.spin(node)
+except (KeyboardInterrupt, ExternalShutdownException):
+    pass
+print(json.dumps(seen), flush=True)
 """
+OUTPUT_PERIOD_NS = 10_000_000  # odom, TF, joints and robot_state at the default 100 Hz
+
+
+def delivered(seen: dict[str, list]) -> float:
+    """
+    Share of the outputs published between a topic's first and last message that arrived.
+
+    The lowest over odom, /tf, joint_states and robot_state (the /clock is capped by wall
+    time, so it has no expected count).
+    """
+    shares = []
+    for topic, (count, first, last) in seen.items():
+        if topic != '/clock':
+            shares.append(count / ((last - first) // OUTPUT_PERIOD_NS + 1) if count else 0.0)
+    return min(shares)
 
 
 def run_simulator(mode: str, extra: list[str], duration: float, warmup: float,
@@ -102,19 +140,23 @@ def run_simulator(mode: str, extra: list[str], duration: float, warmup: float,
         spin_for(warmup)
         wall0, sim0, over0, steps0 = snapshot()
         cpu0, rss0 = proc_usage(proc.pid)
+        listener0, _ = proc_usage(listener.pid)
         spin_for(duration)
         wall1, sim1, over1, steps1 = snapshot()
         cpu1, rss1 = proc_usage(proc.pid)
+        listener1, _ = proc_usage(listener.pid)
     finally:
         node.destroy_subscription(sub)
-        proc.send_signal(2)
+        proc.send_signal(signal.SIGINT)
         proc.wait(10)
-        listener.kill()
-        listener.wait(10)
+        listener.send_signal(signal.SIGINT)
+        seen = json.loads(listener.communicate(timeout=10)[0].splitlines()[-1])
     return {'rtf': (sim1 - sim0) / (wall1 - wall0),
             'overrun_pct': 100.0 * (over1 - over0) / max(steps1 - steps0, 1),
             'cpu_pct': 100.0 * (cpu1 - cpu0) / (wall1 - wall0),
-            'rss_growth_mb': (rss1 - rss0) / 1e6}
+            'listener_cpu_pct': 100.0 * (listener1 - listener0) / (wall1 - wall0),
+            'rss_growth_mb': (rss1 - rss0) / 1e6,
+            'delivered_pct': 100.0 * delivered(seen)}
 
 
 CASES = {'realtime': ('realtime', 'realtime, defaults (/clock 1 kHz)', []),
@@ -152,18 +194,21 @@ def main() -> None:
     for mode, label, extra in (CASES[name] for name in wanted):
         runs = [run_simulator(mode, extra, args.duration, args.warmup, node)
                 for _ in range(args.repeats)]
-        rows.append((label, {k: statistics.median(r[k] for r in runs) for k in runs[0]}))
+        rows.append((label, {k: statistics.median(r[k] for r in runs) for k in runs[0]}, runs))
     step = model_step_us(5)
     node.destroy_node()
     rclpy.shutdown()
     print(f'simulator benchmark: diff_drive, dt = 1 ms RK4, odom/TF/joints/state at 100 Hz of '
           f'sim time; {args.duration:g} s windows, median of {args.repeats}; '
           f'{os.cpu_count()} cores')
-    print('| mode | real-time factor | step overruns | CPU (% of one core) | RSS growth |')
-    print('|---|---|---|---|---|')
-    for mode, r in rows:
-        print(f'| {mode} | {r["rtf"]:.4f} | {r["overrun_pct"]:.3f} % | {r["cpu_pct"]:.1f} % | '
-              f'{r["rss_growth_mb"]:+.2f} MB |')
+    print('| mode | real-time factor (runs) | step overruns | CPU (% of one core) | RSS growth '
+          '| listener CPU | outputs delivered |')
+    print('|---|---|---|---|---|---|---|')
+    for mode, r, runs in rows:
+        each = ', '.join(f'{run["rtf"]:.2f}' for run in runs)
+        print(f'| {mode} | {r["rtf"]:.4f} ({each}) | {r["overrun_pct"]:.3f} % | '
+              f'{r["cpu_pct"]:.1f} % | {r["rss_growth_mb"]:+.2f} MB | '
+              f'{r["listener_cpu_pct"]:.1f} % | {r["delivered_pct"]:.1f} % |')
     print(f'model step alone (RK4, in-process): {step:.1f} µs median of 5 x 20000 steps')
     sys.stdout.flush()
 

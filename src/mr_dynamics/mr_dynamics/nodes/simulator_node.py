@@ -41,6 +41,10 @@ TF_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 CLOCK_IN_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
 CHUNK_PAUSE = 1e-4  # [s] between the chunks of a long step: the other callbacks get the lock
 FAST_SLICE = 0.005  # [s] of wall time stepped at a time in fast mode (services wait at most this)
+# Publish steps whose messages fast mode sends back to back, at most: readers woken by the first
+# take the rest awake (a wake-up is most of a publish's cost, for publisher and reader alike).
+# Each topic gets this many messages at once: well within the depth of 10 of a default reader.
+FAST_BURST = 4
 
 
 class SimulatorNode(Node):
@@ -65,6 +69,10 @@ class SimulatorNode(Node):
         self._make_interfaces()
         self.bridge = self._host_bridge(args) if self.params.cmd_vel_bridge else None
         self._warned_external = False
+        # In a fast slice: the messages made and not yet published, and how many publish steps
+        # made them (None outside a slice: messages go out at once).
+        self._held: list[tuple[Any, bytes]] | None = None
+        self._bursts = 0
         self._rtf_window = (time.perf_counter(), 0)
         self._measured_rtf = 0.0
         self._thread = threading.Thread(target=self._run, name='sim_loop', daemon=True)
@@ -434,7 +442,7 @@ class SimulatorNode(Node):
             self.paused = bool(request.data)
             self._rtf_window = (time.perf_counter(), self._counters['steps'])
             if self.paused and self.publish_clock:
-                self._pub_clock.publish(self._clock_cdr.encode(self.sim.time_ns))
+                self._send([(self._pub_clock, self._clock_cdr.encode(self.sim.time_ns))])
         self._wake.set()
         response.success, response.message = True, 'paused' if self.paused else 'running'
         return response
@@ -489,7 +497,7 @@ class SimulatorNode(Node):
                 self._fault_logged = True
                 self.get_logger().error(f'integration stopped: {self.sim.fault}; call reset')
                 if self.publish_clock:  # the time it stopped at (a capped clock may lag it)
-                    self._pub_clock.publish(self._clock_cdr.encode(self.sim.time_ns))
+                    self._send([(self._pub_clock, self._clock_cdr.encode(self.sim.time_ns))])
             return False
         self._fault_logged = False
         self._counters['steps'] += 1
@@ -526,12 +534,19 @@ class SimulatorNode(Node):
         Step as fast as possible for ``FAST_SLICE`` of wall time, then let other threads in.
 
         Each hand-over of the interpreter to another thread costs far more than a step, so
-        the services wait at most one slice.
+        the services wait at most one slice. The slice's messages go out in order, in bursts
+        of at most ``FAST_BURST`` publish steps (a /clock ends one), and all of them before
+        the slice ends: before a service, a pause or a fault report sees the state.
         """
         end = time.perf_counter() + FAST_SLICE
         with self._lock:
-            while not self.paused and self._advance() and time.perf_counter() < end:
-                pass
+            self._held = []
+            try:
+                while not self.paused and self._advance() and time.perf_counter() < end:
+                    pass
+            finally:
+                self._release_held()
+                self._held = None
         time.sleep(0)
 
     def _follow_clock(self) -> None:
@@ -570,36 +585,76 @@ class SimulatorNode(Node):
 
     # --- outputs --------------------------------------------------------------------------
     def _publish_outputs(self, force: bool = False) -> None:
-        """Publish what falls due at this step; messages nobody subscribes to are not built."""
+        """
+        Publish what falls due at this step; messages nobody subscribes to are not built.
+
+        The step's messages are built first, then published back to back (held for a burst in
+        a fast slice): a reader still awake from the first takes the next without a wake-up.
+        """
         sim = self.sim
         step, t = sim.step_count, sim.time_ns
-        if self.publish_clock and self._clock_due(step, force):
-            self._pub_clock.publish(self._clock_cdr.encode(t))
-        if not force and step % self.publish_every:
+        clock = self.publish_clock and self._clock_due(step, force)
+        messages = [(self._pub_clock, self._clock_cdr.encode(t))] if clock else []
+        outputs = force or not step % self.publish_every
+        if outputs:
+            messages += self._output_messages()
+        if messages:
+            self._send(messages, publish_step=outputs, release=clock)
+
+    def _send(self, messages: list[tuple[Any, bytes]], publish_step: bool = False,
+              release: bool = True) -> None:
+        """
+        Publish ``(publisher, CDR bytes)`` pairs now, or hold them during a fast slice.
+
+        Held messages go out, in order, with a ``release`` (a /clock: it leaves when it is
+        due, and never ahead of the outputs made before it) or once ``FAST_BURST`` publish
+        steps' worth are held.
+        """
+        held = self._held
+        if held is None:
+            for publisher, data in messages:
+                publisher.publish(data)
             return
-        model = sim.model
+        held += messages
+        self._bursts += publish_step
+        if release or self._bursts >= FAST_BURST:
+            self._release_held()
+
+    def _release_held(self) -> None:
+        """Publish the held messages back to back, in order (holding goes on, with none)."""
+        held, self._held, self._bursts = self._held or [], [], 0
+        for publisher, data in held:
+            publisher.publish(data)
+
+    def _output_messages(self) -> list[tuple[Any, bytes]]:
+        """Return (publisher, CDR) of the odometry, TF, joints, truth and state someone takes."""
+        sim = self.sim
+        model, t = sim.model, sim.time_ns
         u = sim.applied_input()
+        out = []
         if self._listened(self._pub_odom) or self.publish_tf:
             vx, vy, wz = sim.odometry_twist
             pose = sim.odometry_pose3d()
-            self._pub_odom.publish(self._odom_cdr.encode(t, *pose, (vx, vy, 0.0),
-                                                         (0.0, 0.0, wz)))
+            odom = self._odom_cdr.encode(t, *pose, (vx, vy, 0.0), (0.0, 0.0, wz))
+            out.append((self._pub_odom, odom))
             if self.publish_tf:
-                self._pub_tf.publish(self._tf_cdr.encode(t, [pose]))
+                out.append((self._pub_tf, self._tf_cdr.encode(t, [pose])))
         hardware = self._pub_hw is not None and self._listened(self._pub_hw)
         efforts = None
         if hardware or self._listened(self._pub_joints):
             efforts = snapshot.wheel_efforts(sim, u)
             joints = self._joints_cdr.encode(t, sim.joint_positions.tolist(),
                                              sim.joint_velocities.tolist(), efforts)
-            self._pub_joints.publish(joints)
+            out.append((self._pub_joints, joints))
             if hardware:
-                self._pub_hw.publish(joints)
+                out.append((self._pub_hw, joints))
         if self._listened(self._pub_truth):
-            self._pub_truth.publish(self._truth_cdr.encode(t, *model.pose3d(sim.x),
-                                                           *model.body_twist3d(sim.x, u)))
+            out.append((self._pub_truth, self._truth_cdr.encode(
+                t, *model.pose3d(sim.x), *model.body_twist3d(sim.x, u))))
         if self._listened(self._pub_state):
-            self._pub_state.publish(self._state_cdr.encode(snapshot.take(sim, u, efforts)))
+            out.append((self._pub_state,
+                        self._state_cdr.encode(snapshot.take(sim, u, efforts))))
+        return out
 
     @staticmethod
     def _listened(publisher: Any) -> bool:
