@@ -145,6 +145,14 @@ class SimulatorParams(RobotNodeParams):
     base_frame_id: str = text('base_link', 'robot frame')
     world_frame_id: str = text('world', 'ground-truth frame')
     enable_odom_tf: bool = flag(True, 'broadcast odom -> base_link on /tf')
+    publish_robot_description: bool = flag(True, 'publish the URDF on robot_description and its '
+                                           'fixed joints on /tf_static (both transient local, '
+                                           'as robot_state_publisher; links prefixed with '
+                                           'tf_frame_prefix); false where '
+                                           'robot_state_publisher runs')
+    publish_wheel_tf: bool = flag(False, 'broadcast the wheel and steering links on /tf '
+                                  "(the URDF's joints at the joint_states positions, same "
+                                  'stamp), for set-ups without robot_state_publisher')
     pose_covariance_diagonal: tuple[float, ...] = numbers(
         (1e-3,) * 6, 'SI', 'Odometry pose covariance diagonal (x, y, z, rotX, rotY, rotZ)',
         ge=0.0)

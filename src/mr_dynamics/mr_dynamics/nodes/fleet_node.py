@@ -47,7 +47,9 @@ class FleetNode(SimulatorNode):
     ``/tf``, ``step``, ``pause`` and ``reset`` (all robots). A robot publishes at its own phase
     of the publishing period (that of its odometry, ``Fleet.phase``), so that each step
     publishes a share of the fleet: one ``/tf`` message per step with the transforms of that
-    step's robots.
+    step's robots (and their wheels' with ``publish_wheel_tf``). Each robot's URDF, links
+    prefixed ``NAME/``, is on ``NAME/robot_description``; ``/tf_static`` holds every robot's
+    fixed joints in one message.
     """
 
     # --- set-up ---------------------------------------------------------------------------
@@ -83,7 +85,11 @@ class FleetNode(SimulatorNode):
 
     def _make_interfaces(self) -> None:
         self._clock_cdr = cdr.ClockEncoder()
-        self._tf_cdr = [cdr.TFMessageEncoder([self.frames[i] for i in robots])
+        self._joint_tf = [self._robot_joints(sim, f'{name}/', f'{name}/robot_description')
+                          for name, sim in zip(self.fleet.names, self.fleet.sims)]
+        self._publish_static(self._joint_tf)
+        self._tf_cdr = [cdr.TFMessageEncoder([pair for i in robots
+                                              for pair in self._tf_frames(i)])
                         for robots in self.phases]
         self._pub_clock = self.create_publisher(Clock, '/clock', 10)
         self._pub_tf = self.create_publisher(TFMessage, '/tf', TF_QOS)
@@ -95,6 +101,11 @@ class FleetNode(SimulatorNode):
         self._listeners_read = [-math.inf] * len(self.phases)
         self._make_services()
         self._diag_timer = self.create_timer(1.0, self._publish_diagnostics)
+
+    def _tf_frames(self, i: int) -> list[tuple[str, str]]:
+        """Robot ``i``'s (parent, child) frames on /tf: odom -> base_link, then its wheels."""
+        return (([self.frames[i]] if self.publish_tf else [])
+                + (self._joint_tf[i].rotating_frames if self.params.publish_wheel_tf else []))
 
     def _robot_interfaces(self, i: int, name: str) -> dict[str, Any]:
         """Make the publishers, encoders and subscriptions of robot ``i`` under ``name/``."""
@@ -252,10 +263,14 @@ class FleetNode(SimulatorNode):
     def _publish_phase(self, phase: int, t: int) -> None:
         """Publish the outputs of the robots of ``phase`` at sim time ``t`` [ns]; one /tf."""
         poses = []
+        wheels = self.params.publish_wheel_tf
         for i, listening in zip(self.phases[phase], self._listeners(phase)):
             robot, sim = self._robots[i], self.fleet.state(i)
             pose = sim.odometry_pose3d()
-            poses.append(pose)
+            if self.publish_tf:
+                poses.append(pose)
+            if wheels:
+                poses += self._joint_tf[i].rotating_transforms(sim.joint_positions.tolist())
             pub = robot['pub']
             if listening['odom']:
                 vx, vy, wz = sim.odometry_twist
@@ -272,7 +287,7 @@ class FleetNode(SimulatorNode):
                     t, *sim.model.pose3d(sim.x), *sim.model.body_twist3d(sim.x, u)))
             if listening['robot_state']:
                 pub['robot_state'].publish(robot['state'].encode(snapshot.take(sim)))
-        if self.publish_tf:
+        if poses:
             self._pub_tf.publish(self._tf_cdr[phase].encode(t, poses))
 
     def _listeners(self, phase: int) -> list[dict[str, bool]]:

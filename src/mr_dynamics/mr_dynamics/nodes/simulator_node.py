@@ -20,15 +20,15 @@ import rclpy
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import SetBool
 from tf2_msgs.msg import TFMessage
 
 from .cmd_vel_bridge_node import CmdVelBridge
-from .. import bridge, config, pacing, snapshot, stability
+from .. import bridge, config, pacing, snapshot, stability, urdf, wheel_tf
 from ..node_params import SimulatorParams
 from ..ros import cdr, conversions as conv
 from ..ros.params import model_from_node, node_parameters
@@ -39,6 +39,10 @@ from ..throttle import Throttle
 
 TF_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 CLOCK_IN_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+#: robot_description and /tf_static, as robot_state_publisher: the last message kept for late
+#: subscribers.
+LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
 CHUNK_PAUSE = 1e-4  # [s] between the chunks of a long step: the other callbacks get the lock
 FAST_SLICE = 0.005  # [s] of wall time stepped at a time in fast mode (services wait at most this)
 # Publish steps whose messages fast mode sends back to back, at most: readers woken by the first
@@ -66,6 +70,7 @@ class SimulatorNode(Node):
         self._read_parameters(args)
         self._counters = {'rejected_commands': 0, 'saturated_values': 0, 'step_overruns': 0,
                           'steps': 0, 'clock_reanchors': 0}
+        self._latched: list[Any] = []  # robot_description and /tf_static publishers
         self._make_interfaces()
         self.bridge = self._host_bridge(args) if self.params.cmd_vel_bridge else None
         self._warned_external = False
@@ -177,7 +182,11 @@ class SimulatorNode(Node):
             self.odom_frame, self.base_frame, conv.diagonal_covariance(p.pose_covariance_diagonal),
             conv.diagonal_covariance(p.twist_covariance_diagonal))
         self._truth_cdr = cdr.OdometryEncoder(self.world_frame, self.base_frame)
-        self._tf_cdr = cdr.TFMessageEncoder([(self.odom_frame, self.base_frame)])
+        self._joint_tf = self._robot_joints(self.sim, p.tf_frame_prefix, 'robot_description')
+        self._publish_static([self._joint_tf])
+        self._tf_cdr = cdr.TFMessageEncoder(
+            ([(self.odom_frame, self.base_frame)] if self.publish_tf else [])
+            + (self._joint_tf.rotating_frames if p.publish_wheel_tf else []))
         self._joints_cdr = cdr.JointStateEncoder(self.sim.joint_names)
         self._state_cdr = cdr.RobotStateEncoder(self.world_frame, self.base_frame,
                                                 self.sim.model.kind, self.sim.joint_names,
@@ -202,6 +211,37 @@ class SimulatorNode(Node):
             self.create_subscription(Clock, '/clock', self._on_clock, CLOCK_IN_QOS)
         self._make_services()
         self._diag_timer = self.create_timer(1.0, self._publish_diagnostics)
+
+    def _robot_joints(self, sim: Simulation, prefix: str, topic: str
+                      ) -> wheel_tf.JointTransforms:
+        """
+        Return the URDF joints of ``sim``'s robot, its links prefixed with ``prefix``.
+
+        With ``publish_robot_description`` the URDF goes out once on ``topic``, latched.
+        """
+        text = urdf.robot_urdf(sim.model, sim.joint_names, prefix)
+        if self.params.publish_robot_description:
+            publisher = self.create_publisher(String, topic, LATCHED_QOS)
+            publisher.publish(String(data=text))
+            self._latched.append(publisher)
+        return wheel_tf.joint_transforms(text, sim.joint_names)
+
+    def _publish_static(self, robots: Sequence[wheel_tf.JointTransforms]) -> None:
+        """Publish the robots' fixed joints once on /tf_static, in one latched message."""
+        p = self.params
+        if p.base_frame_id != urdf.BASE_LINK and (p.publish_robot_description or
+                                                  p.publish_wheel_tf):
+            self.get_logger().warn(
+                f"base_frame_id = {p.base_frame_id}: the robot_description's links hang from "
+                f'its root link {urdf.BASE_LINK}, which odom -> {p.base_frame_id} does not '
+                'reach')
+        frames = [pair for joints in robots for pair in joints.fixed_frames]
+        if not (p.publish_robot_description and frames):
+            return
+        transforms = [t for joints in robots for t in joints.fixed_transforms]
+        publisher = self.create_publisher(TFMessage, '/tf_static', LATCHED_QOS)
+        publisher.publish(cdr.TFMessageEncoder(frames).encode(self.sim.time_ns, transforms))
+        self._latched.append(publisher)
 
     def _host_bridge(self, args: list[str] | None) -> CmdVelBridge:
         """Make the cmd_vel bridge node of this process, ticked by the loop before each step."""
@@ -638,7 +678,9 @@ class SimulatorNode(Node):
             odom = self._odom_cdr.encode(t, *pose, (vx, vy, 0.0), (0.0, 0.0, wz))
             out.append((self._pub_odom, odom))
             if self.publish_tf:
-                out.append((self._pub_tf, self._tf_cdr.encode(t, [pose])))
+                out.append((self._pub_tf, self._tf_cdr.encode(t, [pose, *self._wheel_poses()])))
+        elif self.params.publish_wheel_tf:
+            out.append((self._pub_tf, self._tf_cdr.encode(t, self._wheel_poses())))
         hardware = self._pub_hw is not None and self._listened(self._pub_hw)
         efforts = None
         if hardware or self._listened(self._pub_joints):
@@ -655,6 +697,12 @@ class SimulatorNode(Node):
             out.append((self._pub_state,
                         self._state_cdr.encode(snapshot.take(sim, u, efforts))))
         return out
+
+    def _wheel_poses(self) -> list[wheel_tf.Transform]:
+        """Return the wheel and steering links at the joint_states positions (publish_wheel_tf)."""
+        if not self.params.publish_wheel_tf:
+            return []
+        return self._joint_tf.rotating_transforms(self.sim.joint_positions.tolist())
 
     @staticmethod
     def _listened(publisher: Any) -> bool:
