@@ -60,27 +60,40 @@ mr_patch_cmake_exports() {
       -e "s#/opt/python/cp311-cp311/include/python3.11#$py_inc#g"
 }
 
-mr_underlay_has_tf2_msgs() {
-  # True when a ROS underlay (not this workspace) already provides tf2_msgs.
-  local prefix
+# Interface packages vendored under src/ because the ros-jazzy-* wheels lack them; each is
+# built only when no underlay provides it, so a full ROS install is never shadowed.
+MR_VENDORED_PACKAGES=(tf2_msgs simulation_interfaces)
+
+mr_underlay_has() {
+  # True when a ROS underlay (not this workspace) already provides package $1.
+  local package=$1 prefix prefixes
   IFS=: read -ra prefixes <<< "${AMENT_PREFIX_PATH:-}"
   for prefix in "${prefixes[@]}"; do
     [[ -z "$prefix" || "$prefix" == "$MR_ROOT/install"* ]] && continue
-    [[ -e "$prefix/share/ament_index/resource_index/packages/tf2_msgs" ]] && return 0
+    [[ -e "$prefix/share/ament_index/resource_index/packages/$package" ]] && return 0
   done
   return 1
 }
 
+mr_colcon_skip() {
+  # colcon's arguments that skip each vendored package an underlay provides (empty when none).
+  local package provided=()
+  for package in "${MR_VENDORED_PACKAGES[@]}"; do
+    if mr_underlay_has "$package"; then provided+=("$package"); fi
+  done
+  echo "${provided[*]:+--packages-skip ${provided[*]}}"
+}
+
 mr_ensure_build() {
-  local want have stamp="$MR_ROOT/install/.mr_build.sha256" skip=()
-  if mr_underlay_has_tf2_msgs; then skip=(--packages-skip tf2_msgs); fi
+  local want have stamp="$MR_ROOT/install/.mr_build.sha256" skip
+  read -ra skip <<< "$(mr_colcon_skip)"
   # The Python package is symlink-installed: its modules are live, so editing them needs no
   # rebuild; the package metadata, interfaces and robot files do.
   want=$(MR_HASH_SKIP='src/mr_dynamics/mr_dynamics/*' mr_hash_files src config colcon.meta \
     "$MR_VENV/.mr_requirements.sha256")"${skip[*]:-}"
   have=$(cat "$stamp" 2>/dev/null || true)
   if [[ "$want" == "$have" && -f "$MR_ROOT/install/setup.bash" ]]; then return 0; fi
-  mr_log "building the colcon workspace ${skip[*]:+(underlay has tf2_msgs: ${skip[*]})}"
+  mr_log "building the colcon workspace${skip[*]:+ (an underlay provides ${skip[*]:1}: skipped)}"
   (cd "$MR_ROOT" && colcon --log-base log build --symlink-install --metas colcon.meta "${skip[@]}" \
      --event-handlers console_cohesion- summary+ --cmake-args -DBUILD_TESTING=OFF >&2)
   echo "$want" > "$stamp"
