@@ -9,8 +9,10 @@ from the simulator's diagnostics after a warm-up: achieved real-time factor (sim
 wall time), step overruns, CPU use of the process (share of one core, from /proc),
 resident-memory growth and the share of the outputs that reached the listener (from its
 counts and stamps); then the same in 'fast' mode (as fast as possible); then the model step
-alone in-process. Each figure is the median over --repeats runs (each run's real-time factor
-is printed too: on a shared machine they spread).
+alone in-process. Case ``realtime_foxglove``: the realtime run with two Foxglove WebSocket
+clients (test/foxglove_client.py, threads of this process) subscribed to every channel of the
+view (their message rate is printed). Each figure is the median over --repeats runs (each
+run's real-time factor is printed too: on a shared machine they spread).
 
     scripts/bench.sh benchmarks/bench_simulator.py --duration 60 --repeats 3
 """
@@ -21,9 +23,11 @@ import argparse
 import json
 import os
 import signal
+import socket
 import statistics
 import subprocess
 import sys
+import threading
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -36,6 +40,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 ROBOT = os.path.join(ROOT, 'config', 'robots', 'diff_drive.yaml')
 TICKS = os.sysconf('SC_CLK_TCK')
 PAGE = os.sysconf('SC_PAGE_SIZE')
+VIEW_START_TIMEOUT = 30.0  # [s] for the simulator to serve its Foxglove view
 
 
 def proc_usage(pid: int) -> tuple[float, int]:
@@ -101,8 +106,48 @@ def delivered(seen: dict[str, list]) -> float:
     return min(shares)
 
 
+class Viewer(threading.Thread):
+    """A Foxglove client subscribed to every channel, counting what it receives."""
+
+    def __init__(self, port: int) -> None:
+        super().__init__(daemon=True)
+        self.port = port
+        self.done = threading.Event()
+        self.ready = threading.Event()
+        self.received = 0  # messages so far, every subscription
+
+    def run(self) -> None:
+        sys.path.insert(0, os.path.join(ROOT, 'test'))
+        from foxglove_client import Client
+        deadline = time.monotonic() + VIEW_START_TIMEOUT
+        while True:
+            try:
+                client = Client(self.port)
+                break
+            except OSError:
+                if time.monotonic() > deadline:
+                    raise
+                time.sleep(0.2)
+        try:
+            client.pump_for(1.0)  # the advertisements
+            for topic in client.channels:
+                client.subscribe(topic)
+            self.ready.set()
+            while not self.done.is_set():
+                client.pump_for(0.2)
+                self.received = sum(len(m) for m in client.messages.values())
+        finally:
+            client.close()
+
+
+def free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(('127.0.0.1', 0))
+        return sock.getsockname()[1]
+
+
 def run_simulator(mode: str, extra: list[str], duration: float, warmup: float,
-                  node) -> dict[str, float]:
+                  node, viewers: int = 0) -> dict[str, float]:
     from ament_index_python.packages import get_package_prefix
     exe = os.path.join(get_package_prefix('mr_dynamics'), 'lib', 'mr_dynamics', 'simulator')
     # What a navigation stack (or a recorder) listens to, so that these messages are really
@@ -110,9 +155,15 @@ def run_simulator(mode: str, extra: list[str], duration: float, warmup: float,
     listener = subprocess.Popen([sys.executable, '-c', LISTENER], stdout=subprocess.PIPE,
                                 stderr=subprocess.STDOUT, text=True)
     assert listener.stdout is not None and listener.stdout.readline().strip() == 'ready'
+    port = free_port()
     proc = subprocess.Popen([exe, '--ros-args', '-r', '__ns:=/bench', '--params-file', ROBOT,
-                             '-p', f'mode:={mode}', *extra], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.STDOUT)
+                             '-p', f'mode:={mode}', '-p', f'foxglove_port:={port}', *extra],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+    clients = [Viewer(port) for _ in range(viewers)]
+    for client in clients:
+        client.start()
+    for client in clients:
+        assert client.ready.wait(VIEW_START_TIMEOUT), 'a Foxglove client did not subscribe'
     counters: dict[str, str] = {}
     stamp = [0.0, 0.0]  # (wall time of receipt, sim time) of the latest diagnostics
 
@@ -141,12 +192,17 @@ def run_simulator(mode: str, extra: list[str], duration: float, warmup: float,
         wall0, sim0, over0, steps0 = snapshot()
         cpu0, rss0 = proc_usage(proc.pid)
         listener0, _ = proc_usage(listener.pid)
+        viewed0 = [client.received for client in clients]
         spin_for(duration)
         wall1, sim1, over1, steps1 = snapshot()
         cpu1, rss1 = proc_usage(proc.pid)
         listener1, _ = proc_usage(listener.pid)
+        viewed = [client.received - before for client, before in zip(clients, viewed0)]
     finally:
         node.destroy_subscription(sub)
+        for client in clients:
+            client.done.set()
+            client.join(5)
         proc.send_signal(signal.SIGINT)
         proc.wait(10)
         listener.send_signal(signal.SIGINT)
@@ -156,15 +212,19 @@ def run_simulator(mode: str, extra: list[str], duration: float, warmup: float,
             'cpu_pct': 100.0 * (cpu1 - cpu0) / (wall1 - wall0),
             'listener_cpu_pct': 100.0 * (listener1 - listener0) / (wall1 - wall0),
             'rss_growth_mb': (rss1 - rss0) / 1e6,
-            'delivered_pct': 100.0 * delivered(seen)}
+            'delivered_pct': 100.0 * delivered(seen),
+            'viewer_rate': min(viewed, default=0) / (wall1 - wall0)}
 
 
-CASES = {'realtime': ('realtime', 'realtime, defaults (/clock 1 kHz)', []),
+#: name: (mode, label, extra arguments, Foxglove clients subscribed to everything).
+CASES = {'realtime': ('realtime', 'realtime, defaults (/clock 1 kHz)', [], 0),
          'realtime_fifo': ('realtime', 'realtime, loop_priority 10 (SCHED_FIFO)',
-                           ['-p', 'loop_priority:=10']),
-         'fast': ('fast', 'fast, defaults (/clock at most 1 kHz of wall time)', []),
+                           ['-p', 'loop_priority:=10'], 0),
+         'realtime_foxglove': ('realtime', 'realtime, 2 Foxglove clients subscribed to all',
+                               [], 2),
+         'fast': ('fast', 'fast, defaults (/clock at most 1 kHz of wall time)', [], 0),
          'fast100': ('fast', 'fast, all publishing at 100 Hz',
-                     ['-p', 'clock_publish_rate:=100.0'])}
+                     ['-p', 'clock_publish_rate:=100.0'], 0)}
 
 
 def model_step_us(repeats: int) -> float:
@@ -191,8 +251,8 @@ def main() -> None:
     rclpy.init()
     node = rclpy.create_node('bench_simulator')
     rows = []
-    for mode, label, extra in (CASES[name] for name in wanted):
-        runs = [run_simulator(mode, extra, args.duration, args.warmup, node)
+    for mode, label, extra, viewers in (CASES[name] for name in wanted):
+        runs = [run_simulator(mode, extra, args.duration, args.warmup, node, viewers)
                 for _ in range(args.repeats)]
         rows.append((label, {k: statistics.median(r[k] for r in runs) for k in runs[0]}, runs))
     step = model_step_us(5)
@@ -208,7 +268,9 @@ def main() -> None:
         each = ', '.join(f'{run["rtf"]:.2f}' for run in runs)
         print(f'| {mode} | {r["rtf"]:.4f} ({each}) | {r["overrun_pct"]:.3f} % | '
               f'{r["cpu_pct"]:.1f} % | {r["rss_growth_mb"]:+.2f} MB | '
-              f'{r["listener_cpu_pct"]:.1f} % | {r["delivered_pct"]:.1f} % |')
+              f'{r["listener_cpu_pct"]:.1f} % | {r["delivered_pct"]:.1f} % |'
+              + (f' Foxglove: {r["viewer_rate"]:.0f} messages/s per client' if
+                 r['viewer_rate'] else ''))
     print(f'model step alone (RK4, in-process): {step:.1f} µs median of 5 x 20000 steps')
     sys.stdout.flush()
 

@@ -14,7 +14,6 @@ Also: PathTrail (pure), and the shipped layout against the SDK's layout types an
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import importlib
 import json
@@ -22,12 +21,12 @@ import math
 import os
 import re
 import socket
-import struct
 import threading
 import time
 from typing import Any, Callable, Iterator
 
 from foxglove import layouts
+from foxglove_client import Client, TIMEOUT
 from geometry_msgs.msg import Transform, TransformStamped, Twist, TwistStamped, Vector3
 from mcap.records import Schema as McapSchema
 from mcap_ros2.decoder import DecoderFactory
@@ -37,14 +36,11 @@ from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from tf2_msgs.msg import TFMessage
-from websockets.sync.client import connect
 
 from mr_dynamics.ros import foxglove_view as fv
 
-SUBPROTOCOL = 'foxglove.sdk.v1'
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 LAYOUT = os.path.join(ROOT, 'config', 'foxglove', 'mr_dynamics_layout.json')
-TIMEOUT = 10.0  # [s] for anything the server should do at once
 NUMERIC = {'double', 'float', 'int8', 'uint8', 'int16', 'uint16', 'int32', 'uint32', 'int64',
            'uint64', 'octet', 'boolean'}
 
@@ -53,77 +49,6 @@ def message_class(type_name: str) -> Any:
     """The rclpy class of ``pkg/msg/Name`` or ``pkg/Name``."""
     package, name = fv.split_type(type_name)
     return getattr(importlib.import_module(f'{package}.msg'), name)
-
-
-class Client:
-    """A Foxglove WebSocket client: what it has received, and what it can send."""
-
-    def __init__(self, port: int) -> None:
-        self._stack = contextlib.ExitStack()
-        self.ws = self._stack.enter_context(connect(
-            f'ws://127.0.0.1:{port}', subprotocols=[SUBPROTOCOL], proxy=None,
-            open_timeout=TIMEOUT, max_size=None))
-        self.server_info: dict[str, Any] = {}
-        self.server_infos = 0
-        self.channels: dict[str, dict[str, Any]] = {}  # topic -> advertised channel
-        self.statuses: list[dict[str, Any]] = []
-        self.messages: dict[int, list[tuple[int, bytes]]] = {}  # subscription -> (time, payload)
-        self.times: list[int] = []
-        self._ids = iter(range(1, 1 << 31))
-        self.pump_until(lambda: self.server_info)
-
-    def _handle(self, frame: str | bytes) -> None:
-        if isinstance(frame, str):
-            op = json.loads(frame)
-            if op['op'] == 'serverInfo':
-                self.server_info, self.server_infos = op, self.server_infos + 1
-            elif op['op'] == 'advertise':
-                self.channels.update((channel['topic'], channel) for channel in op['channels'])
-            elif op['op'] == 'status':
-                self.statuses.append(op)
-        elif frame[0] == 1:
-            subscription, log_time = struct.unpack_from('<IQ', frame, 1)
-            self.messages.setdefault(subscription, []).append((log_time, bytes(frame[13:])))
-        elif frame[0] == 2:
-            self.times.append(struct.unpack_from('<Q', frame, 1)[0])
-
-    def pump_until(self, predicate: Callable[[], Any], timeout: float = TIMEOUT) -> Any:
-        """Handle frames until ``predicate()`` holds; fail after ``timeout``."""
-        deadline = time.monotonic() + timeout
-        while not predicate():
-            remaining = deadline - time.monotonic()
-            if remaining <= 0:
-                raise AssertionError(f'timed out after {timeout} s waiting for {predicate}')
-            with contextlib.suppress(TimeoutError):
-                self._handle(self.ws.recv(timeout=min(remaining, 0.1)))
-        return predicate()
-
-    def subscribe(self, topic: str) -> int:
-        self.pump_until(lambda: topic in self.channels)
-        subscription = next(self._ids)
-        self.ws.send(json.dumps({'op': 'subscribe', 'subscriptions': [
-            {'id': subscription, 'channelId': self.channels[topic]['id']}]}))
-        return subscription
-
-    def unsubscribe(self, subscription: int) -> None:
-        self.ws.send(json.dumps({'op': 'unsubscribe', 'subscriptionIds': [subscription]}))
-
-    def received(self, subscription: int, count: int) -> list[tuple[int, bytes]]:
-        """The first ``count`` messages of ``subscription`` (waits for them)."""
-        self.pump_until(lambda: len(self.messages.get(subscription, ())) >= count)
-        return self.messages[subscription][:count]
-
-    def advertise(self, topic: str, schema_name: str, encoding: str = 'cdr') -> int:
-        channel = next(self._ids)
-        self.ws.send(json.dumps({'op': 'advertise', 'channels': [
-            {'id': channel, 'topic': topic, 'encoding': encoding, 'schemaName': schema_name}]}))
-        return channel
-
-    def publish(self, channel: int, payload: bytes) -> None:
-        self.ws.send(b'\x01' + struct.pack('<I', channel) + payload)
-
-    def close(self) -> None:
-        self._stack.close()
 
 
 @pytest.fixture

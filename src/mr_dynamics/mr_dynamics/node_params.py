@@ -49,6 +49,17 @@ def integer(default: int, unit: str, description: str, *, ge: int, le: int) -> A
                   range=f'integer {ge} to {le}')
 
 
+def port(default: int, description: str) -> Any:
+    """Declare a TCP port: 0 (off) or an unprivileged port, 1024 to 65535."""
+    def check(where: str, value: Any) -> int:
+        if not isinstance(value, int) or isinstance(value, bool) or not (
+                value == 0 or 1024 <= value <= 65535):
+            raise ValueError(f'{where} = {value!r}: must be 0 (off) or a port in [1024, 65535]')
+        return value
+    return _field('integer', default, '', description, check, ge=0, le=65535,
+                  range='0 or 1024 to 65535')
+
+
 def text(default: str, description: str) -> Any:
     """Declare a string parameter (a topic, a frame, a path)."""
     def check(where: str, value: Any) -> str:
@@ -182,6 +193,11 @@ class SimulatorParams(RobotNodeParams):
                                 'cmd_vel_bridge, same namespace and parameters), ticked before '
                                 'each step with the exact state: its commands act at the same '
                                 'sim times in every mode (realtime, fast, lockstep)')
+    foxglove_port: int = port(8765, 'Foxglove WebSocket port of the live view (ws://'
+                              'foxglove_host:port; the robot, TF, odometry, joints, URDF, path); '
+                              '0: off; a taken port only warns (no fleet view)')
+    foxglove_host: str = text('127.0.0.1', 'address the Foxglove view binds (0.0.0.0: every '
+                              'interface)')
 
     def rates_above_the_step_rate(self) -> list[str]:
         """Name the publishing rates above 1/dt (they are published at every step)."""

@@ -12,6 +12,7 @@ import time
 from typing import Any, Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Twist, TwistStamped
 from mr_dynamics_msgs.msg import RobotState, WheelCommand
 from mr_dynamics_msgs.srv import Reset, SetPose, Step
 from nav_msgs.msg import Odometry
@@ -21,6 +22,7 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
@@ -31,6 +33,8 @@ from .cmd_vel_bridge_node import CmdVelBridge
 from .. import bridge, config, pacing, snapshot, stability, urdf, wheel_tf
 from ..node_params import SimulatorParams
 from ..ros import cdr, conversions as conv
+from ..ros.foxglove_view import FoxgloveServerError, FoxgloveView, PathTrail, \
+    SIMULATOR_CHANNELS
 from ..ros.params import model_from_node, node_parameters
 from ..ros.runner import run
 from ..sensors import SensorSpec
@@ -49,6 +53,9 @@ FAST_SLICE = 0.005  # [s] of wall time stepped at a time in fast mode (services 
 # take the rest awake (a wake-up is most of a publish's cost, for publisher and reader alike).
 # Each topic gets this many messages at once: well within the depth of 10 of a default reader.
 FAST_BURST = 4
+PATH_PERIOD_NS = 500_000_000  # [ns] of sim time between the path trail's poses (2 Hz)
+PATH_POINTS = 1200  # poses the trail keeps (10 min at 2 Hz)
+PATH_SPACING = 0.01  # [m] between the trail's poses, at least
 
 
 class SimulatorNode(Node):
@@ -70,9 +77,12 @@ class SimulatorNode(Node):
         self._read_parameters(args)
         self._counters = {'rejected_commands': 0, 'saturated_values': 0, 'step_overruns': 0,
                           'steps': 0, 'clock_reanchors': 0}
-        self._latched: list[Any] = []  # robot_description and /tf_static publishers
+        #: robot_description and /tf_static: (publisher, the CDR it sent once).
+        self._latched: list[tuple[Any, bytes]] = []
+        self._view_wanted = False  # set by the interfaces of one robot (not a fleet's)
         self._make_interfaces()
         self.bridge = self._host_bridge(args) if self.params.cmd_vel_bridge else None
+        self.view = self._start_view() if self._view_wanted else None
         self._warned_external = False
         # In a fast slice: the messages made and not yet published, and how many publish steps
         # made them (None outside a slice: messages go out at once).
@@ -211,6 +221,7 @@ class SimulatorNode(Node):
             self.create_subscription(Clock, '/clock', self._on_clock, CLOCK_IN_QOS)
         self._make_services()
         self._diag_timer = self.create_timer(1.0, self._publish_diagnostics)
+        self._view_wanted = p.foxglove_port != 0
 
     def _robot_joints(self, sim: Simulation, prefix: str, topic: str
                       ) -> wheel_tf.JointTransforms:
@@ -222,8 +233,9 @@ class SimulatorNode(Node):
         text = urdf.robot_urdf(sim.model, sim.joint_names, prefix)
         if self.params.publish_robot_description:
             publisher = self.create_publisher(String, topic, LATCHED_QOS)
-            publisher.publish(String(data=text))
-            self._latched.append(publisher)
+            message = serialize_message(String(data=text))
+            publisher.publish(message)
+            self._latched.append((publisher, message))
         return wheel_tf.joint_transforms(text, sim.joint_names)
 
     def _publish_static(self, robots: Sequence[wheel_tf.JointTransforms]) -> None:
@@ -240,8 +252,9 @@ class SimulatorNode(Node):
             return
         transforms = [t for joints in robots for t in joints.fixed_transforms]
         publisher = self.create_publisher(TFMessage, '/tf_static', LATCHED_QOS)
-        publisher.publish(cdr.TFMessageEncoder(frames).encode(self.sim.time_ns, transforms))
-        self._latched.append(publisher)
+        message = cdr.TFMessageEncoder(frames).encode(self.sim.time_ns, transforms)
+        publisher.publish(message)
+        self._latched.append((publisher, message))
 
     def _host_bridge(self, args: list[str] | None) -> CmdVelBridge:
         """Make the cmd_vel bridge node of this process, ticked by the loop before each step."""
@@ -264,6 +277,81 @@ class SimulatorNode(Node):
                                      'simulator takes no velocity commands '
                                      '(velocity_commands is false)')
         return hosted
+
+    def _start_view(self) -> FoxgloveView | None:
+        """
+        Serve the Foxglove live view on ``foxglove_host:foxglove_port``.
+
+        Its channels are the node's topics (resolved in its namespace) plus ``path``; clients
+        may publish ``cmd_vel`` of the type the bridge takes. The node subscribes to cmd_vel
+        only while a client watches it (checked each second). A port that cannot be bound only
+        warns: the simulator runs on without the view.
+        """
+        p = self.params
+        cmd_vel_type = TwistStamped if self.bridge is not None and self.bridge.stamped \
+            else Twist
+        self._cmd_vel_topic = self.resolve_topic_name('cmd_vel')
+        try:
+            view = FoxgloveView(p.foxglove_host, p.foxglove_port,
+                                on_client_message=self._on_view_message,
+                                client_topics={self._cmd_vel_topic: (_type_name(cmd_vel_type),)},
+                                warn=self.get_logger().warning)
+        except FoxgloveServerError as error:
+            self.get_logger().warning(f'{error}: running without the Foxglove view '
+                                      '(foxglove_port:=0 turns it off)')
+            return None
+        self._path_topic = self.resolve_topic_name('path')
+        self._view_topics = self._view_channels(view, cmd_vel_type)
+        self._pub_teleop = self.create_publisher(cmd_vel_type, 'cmd_vel', 10)
+        self._cmd_vel_type, self._cmd_vel_sub = cmd_vel_type, None
+        self._trail = PathTrail(PATH_POINTS, PATH_SPACING, self.odom_frame)
+        self._next_path_ns = self.sim.time_ns
+        self._log_latched(view)
+        self.get_logger().info(f'Foxglove live view on {view.url} (open it in Foxglove: Open '
+                               'connection, Foxglove WebSocket)')
+        return view
+
+    def _view_channels(self, view: FoxgloveView, cmd_vel_type: Any) -> dict[Any, str]:
+        """Add the view's channels; return publisher -> its channel's topic."""
+        publishers = {'/tf': self._pub_tf, '/odom': self._pub_odom,
+                      '/ground_truth': self._pub_truth, '/joint_states': self._pub_joints,
+                      '/robot_state': self._pub_state,
+                      **{f'/{publisher.topic_name.rsplit("/", 1)[-1]}': publisher
+                         for publisher, _ in self._latched}}
+        topics = {}
+        for root_topic, type_name, latched in SIMULATOR_CHANNELS:
+            publisher = publishers.get(root_topic)
+            if root_topic == '/cmd_vel':
+                view.add_channel(self._cmd_vel_topic, _type_name(cmd_vel_type))
+            elif root_topic == '/path':
+                view.add_channel(self._path_topic, type_name)
+            elif publisher is not None:
+                view.add_channel(publisher.topic_name, type_name, latched)
+                topics[publisher] = publisher.topic_name
+        return topics
+
+    def _log_latched(self, view: FoxgloveView) -> None:
+        """Send robot_description and /tf_static to the view (again to each new subscriber)."""
+        for publisher, message in self._latched:
+            view.log(publisher.topic_name, message, self.sim.time_ns)
+
+    def _on_view_message(self, topic: str, type_name: str, data: bytes) -> None:
+        """Publish a Foxglove client's cmd_vel (Teleop) unchanged to DDS (server thread)."""
+        self._pub_teleop.publish(data)
+
+    def _watch_cmd_vel(self) -> None:
+        """Subscribe to cmd_vel while a view client watches it, and only then."""
+        watched = self.view.subscribed(self._cmd_vel_topic)
+        if watched and self._cmd_vel_sub is None:
+            self._cmd_vel_sub = self.create_subscription(
+                self._cmd_vel_type, 'cmd_vel', self._on_cmd_vel_seen, 10, raw=True)
+        elif not watched and self._cmd_vel_sub is not None:
+            self.destroy_subscription(self._cmd_vel_sub)
+            self._cmd_vel_sub = None
+
+    def _on_cmd_vel_seen(self, data: bytes) -> None:
+        """Show the view what cmd_vel carries (what the bridge receives), at the sim time."""
+        self.view.log(self._cmd_vel_topic, data, self.sim.time_ns)
 
     @property
     def lock(self) -> threading.RLock:
@@ -346,6 +434,8 @@ class SimulatorNode(Node):
                 thread.join(timeout=2.0)
         self._service_executor.shutdown()
         self._service_node.destroy_node()
+        if self.view is not None:
+            self.view.close()
 
     # --- commands -------------------------------------------------------------------------
     def _warn_throttled(self, message: str) -> None:
@@ -440,6 +530,11 @@ class SimulatorNode(Node):
     def _on_reset(self, request: Reset.Request, response: Reset.Response) -> Reset.Response:
         with self._lock:
             self.sim.reset(reset_time=request.reset_time and not self.following)
+            if self.view is not None:
+                self.view.restart_session()
+                self._trail.clear()
+                self._next_path_ns = self.sim.time_ns
+                self._log_latched(self.view)
             self._publish_outputs(force=True)
             response.state = self._robot_state()
         response.success, response.message = True, 'reset to the initial state' + (
@@ -640,6 +735,26 @@ class SimulatorNode(Node):
             messages += self._output_messages()
         if messages:
             self._send(messages, publish_step=outputs, release=clock)
+        if self.view is not None:
+            self._log_view(messages, t)
+
+    def _log_view(self, messages: list[tuple[Any, bytes]], t: int) -> None:
+        """
+        Hand the view this step's messages (the bytes made for DDS), back to back, at ``t``.
+
+        Then the path trail when due (a pose every ``PATH_PERIOD_NS``) and the sim time.
+        """
+        view = self.view
+        for publisher, data in messages:
+            topic = self._view_topics.get(publisher)
+            if topic is not None:
+                view.log(topic, data, t)
+        if t >= self._next_path_ns:
+            self._next_path_ns = t + PATH_PERIOD_NS
+            self._trail.add(t, *self.sim.odometry_pose3d())
+            if view.subscribed(self._path_topic):
+                view.log(self._path_topic, self._trail.cdr(t), t)
+        view.broadcast_time(t)
 
     def _send(self, messages: list[tuple[Any, bytes]], publish_step: bool = False,
               release: bool = True) -> None:
@@ -672,7 +787,7 @@ class SimulatorNode(Node):
         model, t = sim.model, sim.time_ns
         u = sim.applied_input()
         out = []
-        if self._listened(self._pub_odom) or self.publish_tf:
+        if self._wanted(self._pub_odom) or self.publish_tf:
             vx, vy, wz = sim.odometry_twist
             pose = sim.odometry_pose3d()
             odom = self._odom_cdr.encode(t, *pose, (vx, vy, 0.0), (0.0, 0.0, wz))
@@ -683,17 +798,17 @@ class SimulatorNode(Node):
             out.append((self._pub_tf, self._tf_cdr.encode(t, self._wheel_poses())))
         hardware = self._pub_hw is not None and self._listened(self._pub_hw)
         efforts = None
-        if hardware or self._listened(self._pub_joints):
+        if hardware or self._wanted(self._pub_joints):
             efforts = snapshot.wheel_efforts(sim, u)
             joints = self._joints_cdr.encode(t, sim.joint_positions.tolist(),
                                              sim.joint_velocities.tolist(), efforts)
             out.append((self._pub_joints, joints))
             if hardware:
                 out.append((self._pub_hw, joints))
-        if self._listened(self._pub_truth):
+        if self._wanted(self._pub_truth):
             out.append((self._pub_truth, self._truth_cdr.encode(
                 t, *model.pose3d(sim.x), *model.body_twist3d(sim.x, u))))
-        if self._listened(self._pub_state):
+        if self._wanted(self._pub_state):
             out.append((self._pub_state,
                         self._state_cdr.encode(snapshot.take(sim, u, efforts))))
         return out
@@ -707,6 +822,13 @@ class SimulatorNode(Node):
     @staticmethod
     def _listened(publisher: Any) -> bool:
         return publisher.get_subscription_count() > 0
+
+    def _wanted(self, publisher: Any) -> bool:
+        """Whether DDS or the Foxglove view has a subscriber to ``publisher``'s topic."""
+        if self._listened(publisher):
+            return True
+        view = self.view
+        return view is not None and view.subscribed(self._view_topics[publisher])
 
     def _robot_state(self) -> RobotState:
         return conv.robot_state(snapshot.take(self.sim), self.world_frame, self.base_frame)
@@ -730,6 +852,8 @@ class SimulatorNode(Node):
         return problem
 
     def _publish_diagnostics(self) -> None:
+        if self.view is not None:
+            self._watch_cmd_vel()
         now = time.perf_counter()
         with self._lock:
             t0, s0 = self._rtf_window
@@ -750,6 +874,11 @@ class SimulatorNode(Node):
         array = DiagnosticArray(status=[status])
         array.header.stamp = conv.stamp(self.sim.time_ns)
         self._pub_diag.publish(array)
+
+
+def _type_name(message_type: Any) -> str:
+    """Return ``pkg/msg/Name`` of an rclpy message class."""
+    return f'{message_type.__module__.split(".")[0]}/msg/{message_type.__name__}'
 
 
 def make_simulator(args: list[str] | None = None) -> SimulatorNode:
