@@ -9,7 +9,7 @@ import os
 import sys
 import threading
 import time
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Twist, TwistStamped
@@ -30,6 +30,7 @@ from std_srvs.srv import SetBool
 from tf2_msgs.msg import TFMessage
 
 from .cmd_vel_bridge_node import CmdVelBridge
+from .sim_api import SimulationApi
 from .. import bridge, config, pacing, snapshot, stability, urdf, wheel_tf
 from ..node_params import SimulatorParams
 from ..ros import cdr, conversions as conv
@@ -220,6 +221,7 @@ class SimulatorNode(Node):
         if self.following:
             self.create_subscription(Clock, '/clock', self._on_clock, CLOCK_IN_QOS)
         self._make_services()
+        self.sim_api = SimulationApi(self, self._service_node)
         self._diag_timer = self.create_timer(1.0, self._publish_diagnostics)
         self._view_wanted = p.foxglove_port != 0
 
@@ -529,23 +531,36 @@ class SimulatorNode(Node):
     # --- services -------------------------------------------------------------------------
     def _on_reset(self, request: Reset.Request, response: Reset.Response) -> Reset.Response:
         with self._lock:
-            self.sim.reset(reset_time=request.reset_time and not self.following)
+            self.reset_simulation(reset_state=True, reset_time=request.reset_time)
+            response.state = self._robot_state()
+        response.success, response.message = True, 'reset to the initial state' + (
+            ' (time kept: it follows /clock)' if request.reset_time and self.following else '')
+        return response
+
+    def reset_simulation(self, reset_state: bool, reset_time: bool) -> None:
+        """Back to the initial state and/or to sim time 0 (time kept when following /clock)."""
+        with self._lock:
+            if reset_state:
+                self.sim.reset(reset_time=reset_time and not self.following)
+            elif reset_time and not self.following:
+                self.sim.anchor(0)
             if self.view is not None:
                 self.view.restart_session()
                 self._trail.clear()
                 self._next_path_ns = self.sim.time_ns
                 self._log_latched(self.view)
             self._publish_outputs(force=True)
-            response.state = self._robot_state()
-        response.success, response.message = True, 'reset to the initial state' + (
-            ' (time kept: it follows /clock)' if request.reset_time and self.following else '')
-        return response
 
     @staticmethod
     def _pose_problem(request: SetPose.Request, model: Any) -> str:
         """Why ``request`` cannot teleport ``model`` ('' if it can)."""
-        q = request.pose.orientation
-        p = request.pose.position
+        return SimulatorNode._planar_pose_problem(request.pose, model)
+
+    @staticmethod
+    def _planar_pose_problem(pose: Any, model: Any) -> str:
+        """Why ``pose`` (geometry_msgs/Pose) cannot teleport ``model`` ('' if it can)."""
+        q = pose.orientation
+        p = pose.position
         norm = (q.x ** 2 + q.y ** 2 + q.z ** 2 + q.w ** 2) ** 0.5
         values = [p.x, p.y, p.z, q.x, q.y, q.z, q.w]
         roll, pitch = conv.roll_pitch_from_quaternion(q) if norm > 0.0 else (0.0, 0.0)
@@ -559,40 +574,44 @@ class SimulatorNode(Node):
 
     def _on_set_pose(self, request: SetPose.Request,
                      response: SetPose.Response) -> SetPose.Response:
-        problem = self._pose_problem(request, self.sim.model)
+        problem = self.teleport(request.pose, request.zero_velocity)
         if problem:
             response.success, response.message = False, problem
             return response
-        q, p = request.pose.orientation, request.pose.position
         with self._lock:
-            self.sim.teleport(p.x, p.y, conv.yaw_from_quaternion(q), request.zero_velocity)
-            self._publish_outputs(force=True)
             response.state = self._robot_state()
         response.success, response.message = True, 'pose set'
         return response
 
+    def teleport(self, pose: Any, zero_velocity: bool) -> str:
+        """Move the robot to ``pose`` (geometry_msgs/Pose); why not ('' when done)."""
+        problem = self._planar_pose_problem(pose, self.sim.model)
+        if problem:
+            return problem
+        with self._lock:
+            self.sim.teleport(pose.position.x, pose.position.y,
+                              conv.yaw_from_quaternion(pose.orientation), zero_velocity)
+            self._publish_outputs(force=True)
+        return ''
+
     def _on_pause(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
+        self.set_paused(bool(request.data))
+        response.success, response.message = True, 'paused' if self.paused else 'running'
+        return response
+
+    def set_paused(self, paused: bool) -> None:
+        """Pause (interrupting a running step call) or run the loop."""
         with self._lock:
             self._interrupt_steps = self._stepping
-            self.paused = bool(request.data)
+            self.paused = paused
             self._rtf_window = (time.perf_counter(), self._counters['steps'])
             if self.paused and self.publish_clock:
                 self._send([(self._pub_clock, self._clock_cdr.encode(self.sim.time_ns))])
         self._wake.set()
-        response.success, response.message = True, 'paused' if self.paused else 'running'
-        return response
 
     def _on_step(self, request: Step.Request, response: Step.Response) -> Step.Response:
+        error = self.run_steps(request.steps)[1]
         with self._lock:
-            error = pacing.step_request_error(request.steps, self.paused, self._stepping)
-            self._stepping = self._stepping or not error
-            self._interrupt_steps = False
-        done = 0 if error else self._step_in_chunks(request.steps)
-        with self._lock:
-            if not error:
-                self._stepping = False
-                error = self.sim.fault or ('' if done == request.steps else (
-                    f'step: interrupted after {done} of {request.steps} steps'))
             response.success = not error
             response.message = error or f'advanced {request.steps} steps'
             response.step = self.sim.step_count
@@ -600,12 +619,31 @@ class SimulatorNode(Node):
             response.state = self._robot_state()
         return response
 
-    def _step_in_chunks(self, steps: int) -> int:
+    def run_steps(self, steps: int,
+                  progress: Callable[[int], bool] | None = None) -> tuple[int, str]:
+        """
+        Advance ``steps`` while paused: (steps done, why fewer or refused; '' if all done).
+
+        ``progress(done)`` is called after each chunk; it returns False to stop early.
+        """
+        with self._lock:
+            error = pacing.step_request_error(steps, self.paused, self._stepping)
+            self._stepping = self._stepping or not error
+            self._interrupt_steps = False
+        if error:
+            return 0, error
+        done = self._step_in_chunks(steps, progress)
+        with self._lock:
+            self._stepping = False
+            return done, self.sim.fault or ('' if done == steps else (
+                f'step: interrupted after {done} of {steps} steps'))
+
+    def _step_in_chunks(self, steps: int, progress: Callable[[int], bool] | None) -> int:
         """
         Advance up to ``steps``, releasing the lock every STEP_CHUNK steps.
 
-        Other callbacks run in between. Stops on a fault, on shutdown or when ``pause`` is
-        called.
+        Other callbacks run in between. Stops on a fault, on shutdown, when ``pause`` is
+        called or when ``progress`` returns False.
         """
         done = 0
         while done < steps:
@@ -616,6 +654,8 @@ class SimulatorNode(Node):
                     if not self._advance():
                         return done
                     done += 1
+            if progress is not None and not progress(done):
+                break
             # A lock is not fair: without a pause this thread takes it straight back, and the
             # callbacks waiting for it (diagnostics, commands, pause) can starve under load.
             time.sleep(CHUNK_PAUSE)
@@ -829,6 +869,13 @@ class SimulatorNode(Node):
             return True
         view = self.view
         return view is not None and view.subscribed(self._view_topics[publisher])
+
+    def ground_truth(self) -> tuple[int, Any, Any]:
+        """Return (sim time [ns], model.pose3d, model.body_twist3d) of the robot now."""
+        with self._lock:
+            sim = self.sim
+            return (sim.time_ns, sim.model.pose3d(sim.x),
+                    sim.model.body_twist3d(sim.x, sim.applied_input()))
 
     def _robot_state(self) -> RobotState:
         return conv.robot_state(snapshot.take(self.sim), self.world_frame, self.base_frame)
