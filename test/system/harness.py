@@ -92,7 +92,7 @@ def call(node: Node, client: Any, request: Any, timeout: float = 10.0,
     """
     if id(client) not in _warm:
         spin_until(node, lambda: client.service_is_ready(), timeout)
-        end = time.monotonic() + 0.5
+        end = time.monotonic() + 1.0  # a simulator now has ~60 endpoints to match
         while time.monotonic() < end:
             rclpy.spin_once(node, timeout_sec=0.02)
         _warm.add(id(client))

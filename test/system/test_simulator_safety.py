@@ -78,7 +78,7 @@ def test_set_pose_refuses_a_3d_pose_for_a_planar_robot(launch, test_node, z, q, 
     request.pose.position.x, request.pose.position.z = 1.0, z
     o = request.pose.orientation
     o.x, o.y, o.z, o.w = q
-    response = call(test_node, sim.pose_client, request)
+    response = call(test_node, sim.pose_client, request, idempotent=True)  # refused: no effect
     assert not response.success and fragment in response.message
     assert sim.step(0).state.pose.position.x == 0.0  # nothing moved
 

@@ -75,6 +75,10 @@ class SimulationApi:
                                     callback_group=self._group)
         self._features.add(F.STEP_SIMULATION_ACTION)
 
+    def destroy(self) -> None:
+        """Destroy the action server (a node's destroy_node leaves its waitables alive)."""
+        self._action.destroy()
+
     @property
     def features(self) -> list[int]:
         """Return the SimulatorFeatures values of the interfaces served, sorted."""
@@ -124,6 +128,10 @@ class SimulationApi:
             return result(SetSimulationState.Response.INCORRECT_TRANSITION,
                           'set_simulation_state: stopped -> paused is not a transition: '
                           'play, or step the stopped simulation')
+        fault = self.simulator.sim.fault
+        if target == SimulationState.STATE_PLAYING and fault:
+            return result(SetSimulationState.Response.STATE_TRANSITION_ERROR,
+                          f'set_simulation_state: cannot play: {fault}; stop (reset) first')
         self.simulator.set_paused(target != SimulationState.STATE_PLAYING)
         if target == SimulationState.STATE_STOPPED:
             with self.simulator.lock:

@@ -5,6 +5,7 @@
 from __future__ import annotations
 
 import gc
+import math
 import os
 import sys
 import threading
@@ -22,7 +23,7 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
-from rclpy.serialization import serialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
@@ -304,7 +305,7 @@ class SimulatorNode(Node):
             return None
         self._path_topic = self.resolve_topic_name('path')
         self._view_topics = self._view_channels(view, cmd_vel_type)
-        self._pub_teleop = self.create_publisher(cmd_vel_type, 'cmd_vel', 10)
+        self._pub_teleop: Any = None  # made at the first client cmd_vel (no idle publisher)
         self._cmd_vel_type, self._cmd_vel_sub = cmd_vel_type, None
         self._trail = PathTrail(PATH_POINTS, PATH_SPACING, self.odom_frame)
         self._next_path_ns = self.sim.time_ns
@@ -338,7 +339,19 @@ class SimulatorNode(Node):
             view.log(publisher.topic_name, message, self.sim.time_ns)
 
     def _on_view_message(self, topic: str, type_name: str, data: bytes) -> None:
-        """Publish a Foxglove client's cmd_vel (Teleop) unchanged to DDS (server thread)."""
+        """
+        Publish a Foxglove client's cmd_vel (Teleop) unchanged to DDS (server thread).
+
+        Bytes that do not decode as the cmd_vel type, or a non-finite twist, are refused by
+        field and value and dropped.
+        """
+        problem = _twist_problem(data, self._cmd_vel_type)
+        if problem:
+            self._warn_throttled(f'Foxglove {topic}: {problem}; message dropped')
+            return
+        with self._lock:
+            if self._pub_teleop is None:
+                self._pub_teleop = self.create_publisher(self._cmd_vel_type, 'cmd_vel', 10)
         self._pub_teleop.publish(data)
 
     def _watch_cmd_vel(self) -> None:
@@ -434,10 +447,12 @@ class SimulatorNode(Node):
         for thread in (self._thread, self._service_thread):
             if thread.is_alive():
                 thread.join(timeout=2.0)
-        self._service_executor.shutdown()
-        self._service_node.destroy_node()
         if self.view is not None:
             self.view.close()
+        self._service_executor.shutdown()
+        if getattr(self, 'sim_api', None) is not None:
+            self.sim_api.destroy()
+        self._service_node.destroy_node()
 
     # --- commands -------------------------------------------------------------------------
     def _warn_throttled(self, message: str) -> None:
@@ -574,11 +589,11 @@ class SimulatorNode(Node):
 
     def _on_set_pose(self, request: SetPose.Request,
                      response: SetPose.Response) -> SetPose.Response:
-        problem = self.teleport(request.pose, request.zero_velocity)
-        if problem:
-            response.success, response.message = False, problem
-            return response
-        with self._lock:
+        with self._lock:  # the state returned is the one the pose was set to
+            problem = self.teleport(request.pose, request.zero_velocity)
+            if problem:
+                response.success, response.message = False, problem
+                return response
             response.state = self._robot_state()
         response.success, response.message = True, 'pose set'
         return response
@@ -832,10 +847,9 @@ class SimulatorNode(Node):
             pose = sim.odometry_pose3d()
             odom = self._odom_cdr.encode(t, *pose, (vx, vy, 0.0), (0.0, 0.0, wz))
             out.append((self._pub_odom, odom))
-            if self.publish_tf:
-                out.append((self._pub_tf, self._tf_cdr.encode(t, [pose, *self._wheel_poses()])))
-        elif self.params.publish_wheel_tf:
-            out.append((self._pub_tf, self._tf_cdr.encode(t, self._wheel_poses())))
+        if self.publish_tf or self.params.publish_wheel_tf:  # decided apart from odom's gate
+            frames = [pose] if self.publish_tf else []
+            out.append((self._pub_tf, self._tf_cdr.encode(t, frames + self._wheel_poses())))
         hardware = self._pub_hw is not None and self._listened(self._pub_hw)
         efforts = None
         if hardware or self._wanted(self._pub_joints):
@@ -921,6 +935,21 @@ class SimulatorNode(Node):
         array = DiagnosticArray(status=[status])
         array.header.stamp = conv.stamp(self.sim.time_ns)
         self._pub_diag.publish(array)
+
+
+def _twist_problem(data: bytes, kind: Any) -> str:
+    """Why CDR ``data`` is not a finite Twist/TwistStamped of type ``kind`` ('' if it is)."""
+    try:
+        message = deserialize_message(data, kind)
+    except Exception as error:  # rclpy raises several types for malformed CDR
+        return f'{len(data)} bytes do not decode as {_type_name(kind)} ({error})'
+    twist = message.twist if kind is TwistStamped else message
+    for part in ('linear', 'angular'):
+        for axis in 'xyz':
+            value = getattr(getattr(twist, part), axis)
+            if not math.isfinite(value):
+                return f'{part}.{axis} = {value!r}: not finite'
+    return ''
 
 
 def _type_name(message_type: Any) -> str:
