@@ -25,7 +25,8 @@ def test_a_negative_or_huge_step_count_is_refused_at_once(launch, test_node):
     proc = start_lockstep(launch, 'huge')
     sim = Sim(test_node, 'huge')
     for steps in (2 ** 32 - 1, pacing.MAX_STEPS_PER_CALL + 1):
-        response = call(test_node, sim.step_client, Step.Request(steps=steps))
+        response = call(test_node, sim.step_client, Step.Request(steps=steps),
+                        idempotent=True)  # refused: a repeat has no effect
         assert not response.success and f'steps = {steps}' in response.message
         assert response.step == 0
     assert sim.step(5).step == 5
