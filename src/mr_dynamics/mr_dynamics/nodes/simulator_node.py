@@ -58,6 +58,12 @@ FAST_BURST = 4
 PATH_PERIOD_NS = 500_000_000  # [ns] of sim time between the path trail's poses (2 Hz)
 PATH_POINTS = 1200  # poses the trail keeps (10 min at 2 Hz)
 PATH_SPACING = 0.01  # [m] between the trail's poses, at least
+#: [s, wall] between checks of the ROS graph (other /clock publishers, a node of the same
+#: name): a graph query holds the interpreter for milliseconds in a large graph (a fleet).
+GRAPH_CHECK_PERIOD = 5.0
+#: [s, wall] the service thread waits for a request before looking again; stop() wakes it, so
+#: it does not poll (each wake-up rebuilds the wait set in Python, holding the interpreter).
+SERVICE_WAIT = 10.0
 
 
 class SimulatorNode(Node):
@@ -76,6 +82,7 @@ class SimulatorNode(Node):
         self._stepping = False
         self._interrupt_steps = False
         self._graph_problem = ''
+        self._graph_checked = -math.inf  # time.monotonic() of the last graph check
         self._read_parameters(args)
         self._counters = {'rejected_commands': 0, 'saturated_values': 0, 'step_overruns': 0,
                           'steps': 0, 'clock_reanchors': 0}
@@ -413,7 +420,7 @@ class SimulatorNode(Node):
 
     def _spin_services(self) -> None:
         while not self._stop.is_set() and self.context.ok():
-            self._service_executor.spin_once(timeout_sec=0.1)
+            self._service_executor.spin_once(timeout_sec=SERVICE_WAIT)
 
     def start(self) -> None:
         """
@@ -444,6 +451,7 @@ class SimulatorNode(Node):
         """Stop and join the loop and service threads."""
         self._stop.set()
         self._wake.set()
+        self._service_executor.wake()
         for thread in (self._thread, self._service_thread):
             if thread.is_alive():
                 thread.join(timeout=2.0)
@@ -896,7 +904,15 @@ class SimulatorNode(Node):
 
     # --- diagnostics ----------------------------------------------------------------------
     def _check_graph(self) -> str:
-        """Another /clock publisher, or another node of this name: '' if neither."""
+        """
+        Another /clock publisher, or another node of this name: '' if neither.
+
+        Looked up every GRAPH_CHECK_PERIOD; the last finding is returned in between.
+        """
+        now = time.monotonic()
+        if now - self._graph_checked < GRAPH_CHECK_PERIOD:
+            return self._graph_problem
+        self._graph_checked = now
         problems = []
         clocks = self.count_publishers('/clock') - (1 if self.publish_clock else 0)
         if self.publish_clock and clocks > 0:
