@@ -81,8 +81,8 @@ def pinned_to(which: set[int]) -> Callable[[], None]:
     return lambda: os.sched_setaffinity(0, which)
 
 
-def start(count: int, mode: str, directory: str, listen: bool, window: float
-          ) -> list[subprocess.Popen]:
+def start(count: int, mode: str, directory: str, listen: bool, window: float,
+          priority: int = 0) -> list[subprocess.Popen]:
     path = os.path.join(directory, f'fleet_{count}.yaml')
     with open(path, 'w', encoding='utf-8') as stream:
         yaml.safe_dump(fleet.grid(count, ROBOT, spacing=2.0), stream)
@@ -90,7 +90,8 @@ def start(count: int, mode: str, directory: str, listen: bool, window: float
     log = open(os.path.join(directory, 'simulator.log'), 'w')
     sim = subprocess.Popen([exe, '--ros-args', '-p', f'fleet_file:={path}', '-p', f'mode:={mode}',
                             '-p', 'cmd_vel_bridge:=true', '-p', 'publish_rate:=50.0',
-                            '-p', 'cmd_vel_timeout:=2.0'], stdout=log, stderr=subprocess.STDOUT,
+                            '-p', 'cmd_vel_timeout:=2.0', '-p', f'loop_priority:={priority}'],
+                           stdout=log, stderr=subprocess.STDOUT,
                            preexec_fn=pinned_to(SIMULATOR_CORES))
     if not listen:
         return [sim]
@@ -101,8 +102,8 @@ def start(count: int, mode: str, directory: str, listen: bool, window: float
 
 
 def run_once(node, count: int, mode: str, duration: float, warmup: float,
-             directory: str, listen: bool = True) -> dict[str, float]:
-    procs = start(count, mode, directory, listen, duration)
+             directory: str, listen: bool = True, priority: int = 0) -> dict[str, float]:
+    procs = start(count, mode, directory, listen, duration, priority)
     counters: dict[str, str] = {}
 
     def on_diag(msg: DiagnosticArray) -> None:
@@ -176,6 +177,8 @@ def main() -> None:
     parser.add_argument('--duration', type=float, default=10.0, help='measured window [s]')
     parser.add_argument('--warmup', type=float, default=3.0, help='ignored start-up [s]')
     parser.add_argument('--repeats', type=int, default=3, help='runs per figure (median)')
+    parser.add_argument('--loop-priority', type=int, default=0,
+                        help="the simulator's loop_priority (SCHED_FIFO; 0: normal)")
     args = parser.parse_args()
     os.sched_setaffinity(0, OTHER_CORES)  # this driver keeps off the simulator's core
     rclpy.init()
@@ -184,7 +187,8 @@ def main() -> None:
           f'odom/TF/joint_states at 50 Hz per robot, each robot at its own phase; '
           f'{args.duration:g} s windows, median of {args.repeats}; {os.cpu_count()} cores; '
           'listener: raw bytes, best effort, SingleThreadedExecutor; simulator pinned to core '
-          f'{sorted(SIMULATOR_CORES)}, listener and driver to {sorted(OTHER_CORES)}')
+          f'{sorted(SIMULATOR_CORES)}, listener and driver to {sorted(OTHER_CORES)}; '
+          f'loop_priority {args.loop_priority}')
     print('| robots | odom + joint_states subscribed | real-time factor (realtime) | step '
           'overruns | CPU (% of one core) | listener took (realtime) | fast mode (x real time) '
           '| load |')
@@ -193,7 +197,8 @@ def main() -> None:
         for count in (int(n) for n in args.sizes.split(',')):
             for listen in (True, False):
                 real = [run_once(node, count, 'realtime', args.duration, args.warmup,
-                                 directory, listen) for _ in range(args.repeats)]
+                                 directory, listen, args.loop_priority)
+                        for _ in range(args.repeats)]
                 fast = [run_once(node, count, 'fast', args.duration, args.warmup, directory,
                                  listen) for _ in range(args.repeats)]
                 med = {k: statistics.median(r[k] for r in real) for k in real[0]}

@@ -87,22 +87,36 @@ class ParamsBase:
     SECTION: ClassVar[str] = 'params'
 
     def __post_init__(self) -> None:
-        owner = type(self).SECTION
         for fld in dataclasses.fields(self):
-            meta, value = fld.metadata, getattr(self, fld.name)
-            if meta.get('kind') == 'number':
-                object.__setattr__(self, fld.name, _check_number(owner, fld.name, value, meta))
-            elif meta.get('kind') == 'choice':
-                if value not in meta['choices']:
-                    raise ValueError(f'{owner}.{fld.name} = {value!r}: must be one of '
-                                     f'{", ".join(meta["choices"])}')
-            elif meta.get('kind') == 'vector':
-                object.__setattr__(self, fld.name, _check_vector(owner, fld.name, value, meta))
-            elif 'check' in meta:  # field kinds declared elsewhere (e.g. node_params)
-                object.__setattr__(self, fld.name, meta['check'](f'{owner}.{fld.name}', value))
-            elif meta.get('kind') == 'nested':
-                object.__setattr__(self, fld.name, _as_nested(owner, fld.name, value, meta))
+            object.__setattr__(self, fld.name, self._checked(fld, getattr(self, fld.name)))
         self.validate()
+
+    @classmethod
+    def check_field(cls, name: str, value: Any) -> Any:
+        """Return ``value`` checked (and normalised) as field ``name`` alone (no cross-field rule)."""
+        fields = {f.name: f for f in dataclasses.fields(cls)}
+        if name not in fields:
+            raise ValueError(f'{cls.SECTION}: unknown parameter {name}; valid: '
+                             f'{", ".join(cls.names())}')
+        return cls._checked(fields[name], value)
+
+    @classmethod
+    def _checked(cls, fld: dataclasses.Field[Any], value: Any) -> Any:
+        owner, meta = cls.SECTION, fld.metadata
+        if meta.get('kind') == 'number':
+            return _check_number(owner, fld.name, value, meta)
+        if meta.get('kind') == 'choice':
+            if value not in meta['choices']:
+                raise ValueError(f'{owner}.{fld.name} = {value!r}: must be one of '
+                                 f'{", ".join(meta["choices"])}')
+            return value
+        if meta.get('kind') == 'vector':
+            return _check_vector(owner, fld.name, value, meta)
+        if 'check' in meta:  # field kinds declared elsewhere (e.g. node_params)
+            return meta['check'](f'{owner}.{fld.name}', value)
+        if meta.get('kind') == 'nested':
+            return _as_nested(owner, fld.name, value, meta)
+        return value
 
     def validate(self) -> None:
         """Cross-field checks; override in subclasses (raise ValueError naming the fields)."""

@@ -123,16 +123,10 @@ def node_parameters(node: Node, cls: type[P], args: Sequence[str] | None,
             f'{_source_of(unknown[0], args)}: unknown parameter(s) {", ".join(unknown)}; valid: '
             f'{", ".join(fields)} and model.*')
     values = {n: v for n, v in given.items() if n in fields}
-    for name, value in values.items():
-        try:
-            cls.from_dict({name: value})
-        except ValueError as err:
-            raise config.ConfigError(f'{_source_of(name, args)}: {err}') from None
     try:
         params = cls.from_dict(values)
-    except ValueError as err:  # a rule across fields
-        raise config.ConfigError(f'{", ".join(params_files(args)) or "parameters"}: {err}') \
-            from None
+    except ValueError as err:
+        raise _refusal(cls, values, args, err) from None
     for name, fld in fields.items():
         value = getattr(params, name)
         if fld.metadata.get('kind') == 'names':
@@ -141,6 +135,22 @@ def node_parameters(node: Node, cls: type[P], args: Sequence[str] | None,
             node.undeclare_parameter(name)
         node.declare_parameter(name, _ros_value(value), _descriptor(fld.metadata))
     return params
+
+
+def _refusal(cls: type[P], values: Mapping[str, Any], args: Sequence[str] | None,
+             err: ValueError) -> config.ConfigError:
+    """
+    The error for ``values`` refused by ``cls``, naming where the bad value came from.
+
+    A value wrong on its own is named with its source (command line or file); otherwise a
+    rule across fields refused the combination (checked together, so valid combinations pass).
+    """
+    for name, value in values.items():
+        try:
+            cls.check_field(name, value)
+        except ValueError as alone:
+            return config.ConfigError(f'{_source_of(name, args)}: {alone}')
+    return config.ConfigError(f'{", ".join(params_files(args)) or "parameters"}: {err}')
 
 
 def _plain(value: Any) -> Any:
