@@ -93,7 +93,7 @@ class ParamsBase:
 
     @classmethod
     def check_field(cls, name: str, value: Any) -> Any:
-        """Return ``value`` checked (and normalised) as field ``name`` alone (no cross-field rule)."""
+        """Return ``value`` checked as field ``name`` alone (no rule across fields)."""
         fields = {f.name: f for f in dataclasses.fields(cls)}
         if name not in fields:
             raise ValueError(f'{cls.SECTION}: unknown parameter {name}; valid: '

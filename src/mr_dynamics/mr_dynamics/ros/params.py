@@ -140,7 +140,7 @@ def node_parameters(node: Node, cls: type[P], args: Sequence[str] | None,
 def _refusal(cls: type[P], values: Mapping[str, Any], args: Sequence[str] | None,
              err: ValueError) -> config.ConfigError:
     """
-    The error for ``values`` refused by ``cls``, naming where the bad value came from.
+    Return the error for ``values`` refused by ``cls``, naming where the bad value came from.
 
     A value wrong on its own is named with its source (command line or file); otherwise a
     rule across fields refused the combination (checked together, so valid combinations pass).
