@@ -9,6 +9,7 @@ import os
 
 from geometry_msgs.msg import Point, Pose, Quaternion, Twist, Vector3
 from harness import call, Latest, ROBOTS, spin_until
+from mr_dynamics.nodes import sim_api
 from mr_dynamics_msgs.msg import WheelCommand
 from nav_msgs.msg import Odometry
 from rclpy.action import ActionClient
@@ -112,17 +113,33 @@ def test_features_state_machine_and_stepping(launch, test_node):
     assert stamp_ns(api.entity('api').state.header.stamp) == 7 * DT_NS
     assert api.state() == S.STATE_PAUSED  # stepped: no longer at the start
 
-    feedback, status, outcome = api.simulate(2500)
+    too_many = api('step_simulation', steps=1_000_001).result
+    assert too_many.result == Result.RESULT_OPERATION_FAILED
+    assert too_many.error_message.startswith('step_simulation: steps = 1000001')
+
+    # Feedback after every step for goals of up to 100 steps (8 here: fewer than the feedback
+    # queue's depth of 10, so none can be overwritten); longer goals about 100 times, at most
+    # 1000 steps apart, the last at the end.
+    feedback, status, outcome = api.simulate(8)
     assert outcome.result == Result.RESULT_OK and status == 4  # GoalStatus.STATUS_SUCCEEDED
     assert [(f.completed_steps, f.remaining_steps) for f in feedback] == \
-        [(1000, 1500), (2000, 500), (2500, 0)]
-    assert stamp_ns(api.entity('api').state.header.stamp) == 2507 * DT_NS
+        [(k, 8 - k) for k in range(1, 9)]
+    assert [sim_api.feedback_every(n) for n in (1, 100, 101, 2500, 99_999, 10 ** 6)] == \
+        [1, 1, 2, 25, 1000, 1000]
+    feedback, status, outcome = api.simulate(2500)
+    assert outcome.result == Result.RESULT_OK and status == 4
+    done = [f.completed_steps for f in feedback]
+    assert done[-1] == 2500 and feedback[-1].remaining_steps == 0
+    # Every 25 steps, in order (a reader that falls behind the queue of 10 may miss some).
+    assert all(k % 25 == 0 for k in done) and done == sorted(set(done)) and len(done) >= 10
+    assert all(f.completed_steps + f.remaining_steps == 2500 for f in feedback)
+    assert stamp_ns(api.entity('api').state.header.stamp) == 2515 * DT_NS
 
     feedback, status, outcome = api.simulate(1_000_000, cancel_after_feedback=True)
     assert status == 5 and outcome.result == Result.RESULT_OK  # GoalStatus.STATUS_CANCELED
     done = feedback[-1].completed_steps
     assert 0 < done < 1_000_000
-    assert stamp_ns(api.entity('api').state.header.stamp) == (2507 + done) * DT_NS
+    assert stamp_ns(api.entity('api').state.header.stamp) == (2515 + done) * DT_NS
 
     assert api.set_state(S.STATE_PLAYING).result == Result.RESULT_OK
     first = stamp_ns(api.entity('api').state.header.stamp)
@@ -141,8 +158,9 @@ def test_entities_entity_state_and_reset(launch, test_node):
     tags = api('get_entities', filters=filters).result
     assert tags.result == Result.RESULT_FEATURE_UNSUPPORTED and 'tags' in tags.error_message
 
-    def set_entity(name, target, twist=None):
+    def set_entity(name, target, twist=None, frame=''):
         state = EntityState(pose=target, twist=twist or Twist())
+        state.header.frame_id = frame
         return api('set_entity_state', entity=name, state=state).result
 
     invalid = SetEntityState.Response.INVALID_POSE
@@ -151,9 +169,26 @@ def test_entities_entity_state_and_reset(launch, test_node):
     assert set_entity('ent', pose(z=0.5)).result == invalid
     assert set_entity('other', pose()).result == Result.RESULT_NOT_FOUND
     assert api.entity('other').result.result == Result.RESULT_NOT_FOUND
-    moving = set_entity('ent', pose(), Twist(linear=Vector3(x=1.0)))
-    assert moving.result == Result.RESULT_FEATURE_UNSUPPORTED
+    elsewhere = set_entity('ent', pose(), frame='odom')
+    assert elsewhere.result == Result.RESULT_OPERATION_FAILED and "'odom'" in \
+        elsewhere.error_message
+    for twist, component in ((Twist(linear=Vector3(x=1.0, y=0.5)), 'vy'),
+                             (Twist(angular=Vector3(x=0.1)), 'angular.x'),
+                             (Twist(linear=Vector3(z=0.1)), 'linear.z')):
+        refused = set_entity('ent', pose(), twist)
+        assert refused.result == Result.RESULT_FEATURE_UNSUPPORTED, component
+        assert component in refused.error_message
+    # A world twist along the heading: the diff_drive can have it, and reads it back.
+    heading = Twist(linear=Vector3(x=0.4 * math.cos(0.5), y=0.4 * math.sin(0.5)),
+                    angular=Vector3(z=-0.3))
+    assert set_entity('ent', pose(x=1.0, y=2.0, yaw=0.5), heading, 'world').result == \
+        Result.RESULT_OK
+    moving = api.entity('ent').state
+    assert math.isclose(moving.twist.linear.x, heading.linear.x, abs_tol=1e-9)
+    assert math.isclose(moving.twist.linear.y, heading.linear.y, abs_tol=1e-9)
+    assert math.isclose(moving.twist.angular.z, -0.3, abs_tol=1e-9)
     assert set_entity('ent', pose(x=1.0, y=2.0, yaw=0.5)).result == Result.RESULT_OK
+    assert api.entity('ent').state.twist == Twist()  # a zero twist stops it
 
     truth = Latest()
     test_node.create_subscription(Odometry, '/ent/ground_truth', truth, 10)

@@ -9,7 +9,10 @@ A fleet file lists the robots::
       - {name: robot1, robot: config/robots/diff_drive.yaml, initial_pose: [0.0, 0.0, 0.0]}
       - {name: robot2, robot: config/robots/omni3.yaml, initial_pose: [2.0, 0.0, 1.57]}
 
-(``robot`` paths relative to the fleet file's directory). Each robot keeps a
+(``robot`` paths relative to the fleet file's directory). Robots can be added
+(:meth:`Fleet.add`, from a robot file or its text: :func:`read_robot`) and removed
+(:meth:`Fleet.remove`) between steps; the others keep their state, commands and doubles. Each
+robot keeps a
 :class:`~mr_dynamics.simulation.Simulation` for what is its own (commands, odometry, sensors,
 faults, reset, teleport); the integration is done for all robots of one kind at once by a
 :class:`~mr_dynamics.batch.Batch`, so a robot follows the same doubles as alone under the same
@@ -30,6 +33,7 @@ import math
 import os
 import re
 from typing import Any, Iterator, Mapping, Sequence
+import urllib.parse
 
 import numpy as np
 import yaml
@@ -42,6 +46,32 @@ from .simulation import Simulation, TIMEOUT_BEHAVIORS
 
 #: A robot name: also its namespace and TF prefix, so a plain ROS name token.
 ROBOT_NAME = re.compile(r'^[A-Za-z][A-Za-z0-9_]*$')
+#: The robot file format a fleet spawns from (SimulatorFeatures.spawn_formats).
+SPAWN_FORMAT = 'yaml'
+ROBOT_FILE_SUFFIXES = ('.yaml', '.yml')
+
+
+class SpawnError(ValueError):
+    """
+    Why a robot cannot be added; ``reason`` says which kind of problem.
+
+    One of ``name_invalid``, ``name_taken``, ``no_resource``, ``format`` (not a robot YAML
+    file), ``parse`` (unreadable, or a bad field), ``kind`` (no vectorised dynamics),
+    ``step`` (the fleet's step is beyond the robot's stability limit).
+    """
+
+    def __init__(self, reason: str, message: str) -> None:
+        super().__init__(message)
+        self.reason = reason
+
+
+@dataclasses.dataclass(frozen=True)
+class Robot:
+    """A robot to add: its model, wheel joint names and where it was read from."""
+
+    model: Model[Any]
+    joints: tuple[str, ...]
+    source: str
 
 
 @dataclasses.dataclass(frozen=True)
@@ -101,6 +131,72 @@ def _robot_spec(path: Any, index: int, entry: Any, base: str) -> RobotSpec:
         raise config.ConfigError(f'{where}.initial_pose = {pose!r}: need 3 finite numbers '
                                  '[x m, y m, yaw rad]')
     return RobotSpec(name, robot, (float(pose[0]), float(pose[1]), float(pose[2])))
+
+
+def read_robot(uri: str = '', text: str = '') -> Robot:
+    """
+    Read a robot YAML file (``uri``: a path or a ``file://`` URI) or, without one, its ``text``.
+
+    SpawnError naming the file (or ``resource_string``) and the field: ``no_resource`` when
+    both are empty, ``format`` for another scheme, suffix or document, ``parse`` for an
+    unreadable file, bad YAML or a bad model field.
+    """
+    if uri:
+        path = _robot_path(uri)
+        try:
+            with open(path, encoding='utf-8') as stream:
+                text = stream.read()
+        except OSError as err:
+            raise SpawnError('parse', f'uri = {uri!r}: cannot read the robot file: '
+                                      f'{err}') from None
+        source = path
+    elif text:
+        source = 'resource_string'
+    else:
+        raise SpawnError('no_resource', 'uri and resource_string are both empty: give a robot '
+                                        'YAML file or its text')
+    try:
+        document = yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        raise SpawnError('parse', f'{source}: not valid YAML: {err}'.replace('\n', ' ')) \
+            from None
+    values = _ros_parameters(document)
+    if values is None or not isinstance(values.get('model'), Mapping):
+        raise SpawnError('format', f'{source}: not a robot YAML file (needs "/**: '
+                                   'ros__parameters: model: {kind: ...}", as in '
+                                   'config/robots/*.yaml)')
+    try:
+        model = config.model_from_parameters(values['model'], source)
+        joints = config.joints_for(model, values.get('joints'), source)
+    except config.ConfigError as err:
+        raise SpawnError('parse', str(err)) from None
+    return Robot(model, joints, source)
+
+
+def _robot_path(uri: str) -> str:
+    """Return the path of ``uri`` (a path, or file://); SpawnError: another scheme or suffix."""
+    parsed = urllib.parse.urlparse(uri)
+    if parsed.scheme == 'file':
+        path = urllib.parse.unquote(parsed.path)
+    elif parsed.scheme:
+        raise SpawnError('format', f'uri = {uri!r}: scheme {parsed.scheme}:// is not supported '
+                                   '(a robot YAML file path, or file://)')
+    else:
+        path = uri
+    if not path.endswith(ROBOT_FILE_SUFFIXES):
+        raise SpawnError('format', f'uri = {uri!r}: not a robot YAML file (.yaml or .yml; the '
+                                   f'spawn format is {SPAWN_FORMAT})')
+    return path
+
+
+def _ros_parameters(document: Any) -> Mapping[str, Any] | None:
+    """Return the first ``ros__parameters`` mapping of a parsed params document, or None."""
+    if isinstance(document, Mapping):
+        for section in document.values():
+            values = section.get('ros__parameters') if isinstance(section, Mapping) else None
+            if isinstance(values, Mapping):
+                return values
+    return None
 
 
 def grid(count: int, robot: str, spacing: float = 1.0, prefix: str = 'robot'
@@ -252,33 +348,100 @@ class Fleet:
             raise ValueError(f'timeout_behavior = {settings.timeout_behavior!r}: must be one '
                              f'of {", ".join(TIMEOUT_BEHAVIORS)}')
         self.settings = settings
-        self.names = tuple(s.name for s in specs)
-        robots: dict[str, tuple[Model[Any], tuple[str, ...], float]] = {}
+        self.names: tuple[str, ...] = tuple(s.name for s in specs)
+        #: The robots added after the start (:meth:`add`), in the order they came.
+        self.spawned: list[str] = []
+        self._loaded: dict[str, Robot] = {}  # a file is read once; its robots share its model
+        self._bounds: dict[Model[Any], float] = {}  # speed bound per model (robots share)
         self.sims: list[Simulation] = []
-        for spec in specs:  # a file is read once; its robots share its model (immutable)
-            if spec.robot not in robots:
+        for spec in specs:
+            if spec.robot not in self._loaded:
                 model, joints = config.load_robot(spec.robot)
-                robots[spec.robot] = model, joints, stability.speed_bound(model)
-            self.sims.append(self._simulation(*robots[spec.robot], spec.initial_pose))
-        self.dt_ns = self.sims[0].dt_ns
+                self._loaded[spec.robot] = Robot(model, joints, spec.robot)
+            self.sims.append(self._simulation(self._loaded[spec.robot], spec.initial_pose))
+        self.dt_ns = int(round(settings.dt * 1e9))  # as each Simulation's
+        self.command_timeout_ns = int(round(settings.command_timeout * 1e9))
         self.step_count = 0
         self.start_ns = 0
+        self._regroup()
+
+    def _regroup(self) -> None:
+        """
+        Group the robots by kind from their Simulations (each up to date: see :meth:`state`).
+
+        Each group takes its robots' states, held commands and faults from them.
+        """
+        self._index = {name: i for i, name in enumerate(self.names)}
         self.groups: list[_Group] = []
-        self._where: list[tuple[_Group, int]] = [None] * len(specs)  # type: ignore[list-item]
+        self._where: list[tuple[_Group, int]] = [None] * len(self.sims)  # type: ignore[list-item]
         for members in self._by_kind().values():
-            group = _Group(members, [self.sims[i] for i in members], settings,
+            group = _Group(members, [self.sims[i] for i in members], self.settings,
                            [self.phase(i) for i in members])
             self.groups.append(group)
             for j, i in enumerate(members):
+                group.sync_out(j)
                 self._where[i] = (group, j)
 
-    def _simulation(self, model: Model[Any], joints: Sequence[str], speed_limit: float,
-                    pose: tuple[float, float, float]) -> Simulation:
-        s = self.settings
-        return Simulation(model, joints, s.dt, s.method, s.command_timeout, pose,
+    def add(self, name: str, robot: Robot, pose: tuple[float, float, float]) -> int:
+        """
+        Add ``robot`` as ``name`` at planar ``pose`` [m, m, rad], at rest, now; its index.
+
+        It is stepped with the robots of its kind (a new kind makes a new group) from the
+        next step. SpawnError (``name_invalid``, ``name_taken``, ``kind``); ValueError for a
+        pose that is not 3 finite numbers.
+        """
+        if not ROBOT_NAME.match(name):
+            raise SpawnError('name_invalid', f'name = {name!r}: must be letters, digits and _, '
+                                             'starting with a letter (it is the namespace)')
+        if name in self._index:
+            raise SpawnError('name_taken', f'name = {name!r}: a robot of that name exists')
+        model = robot.model
+        if not model.vectorised_dynamics:
+            raise SpawnError('kind', f'{robot.source}: kind {model.kind!r} has no vectorised '
+                                     'dynamics: a fleet cannot step it (run it as a simulator '
+                                     'of its own)')
+        sim = self._simulation(robot, pose)
+        sim.take_state(sim.x.tolist(), self.step_count)  # born now, on the fleet's clock
+        sim.teleport(*pose, zero_velocity=True)  # its odometry starts here and now
+        self._bring_up_to_date()
+        self.sims.append(sim)
+        self.names += (name,)
+        self.spawned.append(name)
+        self._regroup()
+        return len(self.sims) - 1
+
+    def remove(self, name: str) -> None:
+        """Remove robot ``name``; the others keep their state and commands. KeyError if none."""
+        i = self.index(name)
+        self._bring_up_to_date()
+        del self.sims[i]
+        self.names = self.names[:i] + self.names[i + 1:]
+        if name in self.spawned:
+            self.spawned.remove(name)
+        in_use = {sim.model for sim in self.sims}
+        self._bounds = {m: bound for m, bound in self._bounds.items() if m in in_use}
+        self._regroup()
+
+    def unique_name(self, prefix: str = 'robot') -> str:
+        """Return the first ``<prefix>N`` (N = 1, 2, ...) no robot has."""
+        n = 1
+        while f'{prefix}{n}' in self._index:
+            n += 1
+        return f'{prefix}{n}'
+
+    def _bring_up_to_date(self) -> None:
+        """Bring every robot's Simulation up to the fleet's state (before regrouping)."""
+        for i in range(len(self.sims)):
+            self.state(i)
+
+    def _simulation(self, robot: Robot, pose: tuple[float, float, float]) -> Simulation:
+        s, model = self.settings, robot.model
+        if model not in self._bounds:
+            self._bounds[model] = stability.speed_bound(model)
+        return Simulation(model, robot.joints, s.dt, s.method, s.command_timeout, pose,
                           velocity_servo_gain=0.0, odometry_every=s.odometry_every,
                           timeout_behavior=s.timeout_behavior,
-                          speed_limit=speed_limit, sensors=s.sensors)
+                          speed_limit=self._bounds[model], sensors=s.sensors)
 
     def _by_kind(self) -> dict[tuple[Any, ...], list[int]]:
         """Robot indices grouped by what a batch needs equal: kind, states and inputs."""
@@ -311,6 +474,13 @@ class Fleet:
             with self.robot(i) as sim:
                 sim.reset(reset_time=reset_time)
 
+    def restart_time(self) -> None:
+        """Sim time back to 0, every robot keeping its state (held commands are dropped)."""
+        for i in range(len(self.sims)):
+            with self.robot(i) as sim:
+                sim.anchor(0)
+        self.step_count = 0
+
     def phase(self, i: int) -> int:
         """
         Return robot ``i``'s odometry phase, a step offset in the odometry period.
@@ -323,17 +493,16 @@ class Fleet:
     def index(self, name: str) -> int:
         """Index of robot ``name``; KeyError listing the names."""
         try:
-            return self.names.index(name)
-        except ValueError:
+            return self._index[name]
+        except KeyError:
             raise KeyError(f'no robot {name!r}; robots: {", ".join(self.names)}') from None
 
     def step(self) -> list[int]:
         """Advance every robot one step; return the robots that went into a fault at it."""
         s = self.settings
-        timeout_ns = self.sims[0].command_timeout_ns
         faulted = []
         for group in self.groups:
-            for j in group.step(self.time_ns, timeout_ns, s.dt, s.method):
+            for j in group.step(self.time_ns, self.command_timeout_ns, s.dt, s.method):
                 faulted.append(self._fault_non_finite(group, j))
         self.step_count += 1
         return faulted + self._odometry_step(self.step_count % s.odometry_every)

@@ -347,6 +347,32 @@ class Model(Generic[P]):
                 x[index] = float(value)
         return x
 
+    def with_twist(self, x: FloatArray, twist: Sequence[float]) -> FloatArray:
+        """
+        Copy of ``x`` moving with body twist (vx [m/s], vy [m/s], wz [rad/s]), its pose kept.
+
+        The velocity states (:meth:`velocity_indices`) become :meth:`moving_state`'s for that
+        twist (rolling without slip, actuator states at rest); the pose, joint angles and any
+        lean stay. ValueError naming a non-zero component the kind cannot have: for
+        kinematic kinds every one (their twist is the input, not a state).
+        """
+        labels = ('vx', 'vy', 'wz')
+        if self.kinematic:
+            for label, value in zip(labels, twist):
+                if value != 0.0:
+                    raise ValueError(f'{label} = {value!r}: a {self.kind} is kinematic: its '
+                                     'twist is its input, not a state (command it instead)')
+            return self.zero_velocity(x)
+        moving = self.moving_state(twist)
+        for label, value, reached in zip(labels, twist, self.body_twist(moving)):
+            if not math.isclose(reached, value, rel_tol=1e-12, abs_tol=1e-15):
+                raise ValueError(f'{label} = {value!r}: a {self.kind} cannot move so '
+                                 f'(its {label} would be {reached!r})')
+        y = np.array(x, dtype=float)
+        indices = list(self.velocity_indices())
+        y[indices] = moving[indices]
+        return y
+
     def input_limits(self) -> tuple[FloatArray, FloatArray]:
         """Lower and upper bounds of each input (finite for every kind's defaults)."""
         n = len(self.input_names)

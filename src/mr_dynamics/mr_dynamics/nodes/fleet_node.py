@@ -23,8 +23,9 @@ from std_srvs.srv import SetBool
 from tf2_msgs.msg import TFMessage
 
 from .cmd_vel_bridge_node import ABSURD
+from .sim_api import SimulationApi
 from .simulator_node import SimulatorNode, TF_QOS
-from .. import bridge, fleet, fleet_control, snapshot
+from .. import bridge, config, fleet, fleet_control, snapshot
 from ..control import AXES, reachable_velocity
 from ..node_params import SimulatorParams
 from ..ros import cdr, conversions as conv
@@ -50,7 +51,13 @@ class FleetNode(SimulatorNode):
     step's robots (and their wheels' with ``publish_wheel_tf``). Each robot's URDF, links
     prefixed ``NAME/``, is on ``NAME/robot_description``; ``/tf_static`` holds every robot's
     fixed joints in one message.
+
+    Robots come and go through the simulation_interfaces SpawnEntity and DeleteEntity
+    (:meth:`spawn`, :meth:`delete`): each has all of the above while it exists, and the
+    tables the loop and the bridge use are rebuilt under the lock.
     """
+
+    spawns = True
 
     # --- set-up ---------------------------------------------------------------------------
     def _read_parameters(self, args: list[str] | None) -> None:
@@ -78,46 +85,68 @@ class FleetNode(SimulatorNode):
         self.publish_tf = p.enable_odom_tf
         self.publish_clock = True
         self.following = False
-        self.frames = [(f'{name}/{p.odom_frame_id}', f'{name}/{p.base_frame_id}')
-                       for name in self.fleet.names]
-        #: The robots of each phase (Fleet.phase): they publish at its steps, with its odometry.
-        self.phases = [self.fleet.robots_of_phase(phase) for phase in range(self.publish_every)]
 
     def _make_interfaces(self) -> None:
         self._clock_cdr = cdr.ClockEncoder()
-        self._joint_tf = [self._robot_joints(sim, f'{name}/', f'{name}/robot_description')
-                          for name, sim in zip(self.fleet.names, self.fleet.sims)]
-        self._publish_static(self._joint_tf)
-        self._tf_cdr = [cdr.TFMessageEncoder([pair for i in robots
-                                              for pair in self._tf_frames(i)])
-                        for robots in self.phases]
         self._pub_clock = self.create_publisher(Clock, '/clock', 10)
         self._pub_tf = self.create_publisher(TFMessage, '/tf', TF_QOS)
         self._pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self._robots = [self._robot_interfaces(i, name) for i, name in
-                        enumerate(self.fleet.names)]
         self._pub_applied = None
+        self._make_services()
+        self._robot_services = ReentrantCallbackGroup()
+        #: Per robot name, what it has in ROS (see _robot_interfaces).
+        self._io = {name: self._robot_interfaces(name) for name in self.fleet.names}
+        self._rebuild_tables()
+        self._pub_static = self._publish_static(self._joint_tf)
+        self.sim_api = SimulationApi(self, self._service_node)
+        self._diag_timer = self.create_timer(1.0, self._publish_diagnostics)
+
+    def _rebuild_tables(self) -> None:
+        """
+        Rebuild what the loop reads by fleet index: frames, phases, /tf encoders, listeners.
+
+        Call at start-up and with the lock held after robots came or went.
+        """
+        io = [self._io[name] for name in self.fleet.names]
+        self.frames = [robot['frames'] for robot in io]
+        self._joint_tf = [robot['joint_tf'] for robot in io]
+        self._robots = io
+        #: The robots of each phase (Fleet.phase): they publish at its steps, with its odometry.
+        self.phases = [self.fleet.robots_of_phase(phase) for phase in range(self.publish_every)]
+        self._tf_cdr = [cdr.TFMessageEncoder([pair for i in robots
+                                              for pair in self._tf_frames(i)])
+                        for robots in self.phases]
         self._listening: list[list[dict[str, bool]]] = [[] for _ in self.phases]
         self._listeners_read = [-math.inf] * len(self.phases)
-        self._make_services()
-        self._diag_timer = self.create_timer(1.0, self._publish_diagnostics)
 
     def _tf_frames(self, i: int) -> list[tuple[str, str]]:
         """Robot ``i``'s (parent, child) frames on /tf: odom -> base_link, then its wheels."""
         return (([self.frames[i]] if self.publish_tf else [])
                 + (self._joint_tf[i].rotating_frames if self.params.publish_wheel_tf else []))
 
-    def _robot_interfaces(self, i: int, name: str) -> dict[str, Any]:
-        """Make the publishers, encoders and subscriptions of robot ``i`` under ``name/``."""
-        sim, p = self.fleet.sims[i], self.params
-        odom_frame, base_frame = self.frames[i]
+    def _robot_interfaces(self, name: str) -> dict[str, Any]:
+        """
+        Make what robot ``name`` has under ``name/``; return it (see _destroy_interfaces).
+
+        Publishers and their encoders, command subscriptions, reset and set_pose services,
+        its URDF (latched) and its frames.
+        """
+        sim, p = self.fleet.state(self.fleet.index(name)), self.params
+        odom_frame, base_frame = f'{name}/{p.odom_frame_id}', f'{name}/{p.base_frame_id}'
+        latched = len(self._latched)
+        joint_tf = self._robot_joints(sim, f'{name}/', f'{name}/robot_description')
         pub = {topic: self.create_publisher(kind, f'{name}/{topic}', 10) for topic, kind in (
             ('odom', Odometry), ('ground_truth', Odometry), ('joint_states', JointState),
             ('robot_state', RobotState))}
-        self.create_subscription(WheelCommand, f'{name}/wheel_commands',
-                                 self.robot_callback(i, self._take_wheel_command), 10)
-        self.create_subscription(Float64MultiArray, f'{name}/commands', self.robot_callback(
-            i, lambda j, m: self._accept_for(j, m.data, (), 'commands.data')), 10)
+        subscriptions = [
+            self.create_subscription(WheelCommand, f'{name}/wheel_commands',
+                                     self.robot_callback(name, self._take_wheel_command), 10),
+            self.create_subscription(Float64MultiArray, f'{name}/commands', self.robot_callback(
+                name, lambda i, m: self._accept_for(i, m.data, (), 'commands.data')), 10)]
+        services = [self._service_node.create_service(
+            srv_type, f'{name}/{service}', self._on_robot_service(name, serve),
+            callback_group=self._robot_services) for srv_type, service, serve in (
+            (Reset, 'reset', self._on_robot_reset), (SetPose, 'set_pose', self._on_robot_pose))]
         return {
             'pub': pub,
             'odom': cdr.OdometryEncoder(odom_frame, base_frame,
@@ -127,31 +156,54 @@ class FleetNode(SimulatorNode):
             'joints': cdr.JointStateEncoder(sim.joint_names),
             'state': cdr.RobotStateEncoder(self.world_frame, base_frame, sim.model.kind,
                                            sim.joint_names, sim.model.state_names),
+            'frames': (odom_frame, base_frame),
+            'joint_tf': joint_tf,
+            'latched': self._latched[latched:],
+            'subscriptions': subscriptions,
+            'services': services,
         }
 
-    def robot_callback(self, i: int, take: Callable[[int, Any], None]) -> Callable[[Any], None]:
-        """Return a subscription callback that hands robot ``i``'s messages to ``take``."""
-        return lambda msg: take(i, msg)
+    def _destroy_interfaces(self, robot: dict[str, Any]) -> None:
+        """Destroy every publisher, subscription and service of ``robot`` (_robot_interfaces)."""
+        for publisher in robot['pub'].values():
+            self.destroy_publisher(publisher)
+        for publisher, message in robot['latched']:
+            self._latched.remove((publisher, message))
+            self.destroy_publisher(publisher)
+        for subscription in robot['subscriptions']:
+            self.destroy_subscription(subscription)
+        for service in robot['services']:
+            self._service_node.destroy_service(service)
+
+    def robot_callback(self, name: str, take: Callable[[int, Any], None]
+                       ) -> Callable[[Any], None]:
+        """
+        Return a subscription callback that hands robot ``name``'s messages to ``take``.
+
+        ``take(i, message)`` gets the robot's fleet index at the time the message arrives
+        (robots come and go); messages for a robot deleted meanwhile are dropped.
+        """
+        def callback(msg: Any) -> None:
+            with self._lock:
+                try:
+                    i = self.fleet.index(name)
+                except KeyError:
+                    return
+                take(i, msg)
+        return callback
 
     def _service_table(self) -> list[tuple[Any, str, Any]]:
         """Return the fleet's own services: reset (every robot), pause, step."""
         return [(Reset, 'reset', self._on_reset), (SetBool, 'pause', self._on_pause),
                 (Step, 'step', self._on_step)]
 
-    def _make_services(self) -> None:
-        super()._make_services()
-        group = ReentrantCallbackGroup()
-        for i, name in enumerate(self.fleet.names):
-            self._service_node.create_service(
-                Reset, f'{name}/reset', self._on_robot_service(i, self._on_robot_reset),
-                callback_group=group)
-            self._service_node.create_service(
-                SetPose, f'{name}/set_pose', self._on_robot_service(i, self._on_robot_pose),
-                callback_group=group)
-
-    def _on_robot_service(self, i: int, serve: Callable[[int, Any, Any], Any]
+    def _on_robot_service(self, name: str, serve: Callable[[int, Any, Any], Any]
                           ) -> Callable[[Any, Any], Any]:
-        return lambda request, response: serve(i, request, response)
+        """Return a service callback that serves robot ``name`` by its index at the call."""
+        def callback(request: Any, response: Any) -> Any:
+            with self._lock:
+                return serve(self.fleet.index(name), request, response)
+        return callback
 
     def _host_bridge(self, args: list[str] | None) -> FleetBridge:
         return FleetBridge(self)
@@ -232,6 +284,89 @@ class FleetNode(SimulatorNode):
             response.state = self._state_of(i)
         response.success, response.message = True, 'pose set'
         return response
+
+    def reset_simulation(self, reset_state: bool, reset_time: bool) -> None:
+        """Every robot back to its initial state and/or the clock back to 0 (states kept)."""
+        with self._lock:
+            if reset_state:
+                self.fleet.reset(reset_time=reset_time)
+            elif reset_time:
+                self.fleet.restart_time()
+            self._publish_outputs(force=True)
+
+    # --- entities (simulation_interfaces; sim_api.ApiSimulator) ----------------------------
+    def entities(self) -> list[str]:
+        """Return the entity names: every robot, by its name (its namespace)."""
+        return list(self.fleet.names)
+
+    def entity_ground_truth(self, name: str) -> tuple[int, Any, Any]:
+        """Return (sim time [ns], model.pose3d, model.body_twist3d) of robot ``name`` now."""
+        with self._lock:
+            sim = self.fleet.state(self.fleet.index(name))
+            return (sim.time_ns, sim.model.pose3d(sim.x),
+                    sim.model.body_twist3d(sim.x, sim.applied_input()))
+
+    def set_entity_state(self, name: str, pose: Any, twist: tuple[float, float, float]) -> str:
+        """
+        Move robot ``name`` to planar ``pose`` with body ``twist`` (vx, vy, wz); why not.
+
+        '' when done; ValueError naming a twist component the kind cannot have.
+        """
+        with self._lock:
+            i = self.fleet.index(name)
+            problem = self._planar_pose_problem(pose, self.fleet.sims[i].model)
+            if not problem:
+                with self.fleet.robot(i) as sim:
+                    self._place(sim, pose, twist)
+            return problem
+
+    def spawn(self, name: str, robot: fleet.Robot, pose: Any, rename: bool) -> str:
+        """
+        Add ``robot`` as ``name`` at planar ``pose``, at rest, with its interfaces; its name.
+
+        With ``rename`` an empty or taken name becomes a free ``robotN`` or ``<name>_N``.
+        fleet.SpawnError for the name, the kind or the step; ValueError for the pose.
+        """
+        problem = self._planar_pose_problem(pose, robot.model)
+        if problem:
+            raise ValueError(f'initial_pose: {problem}')
+        p = self.params
+        try:
+            self._check_dt(robot.model, p.dt, p.integrator, p.unstable_dt)
+        except config.ConfigError as err:
+            raise fleet.SpawnError('step', f'{robot.source}: {err}') from None
+        at = (pose.position.x, pose.position.y, conv.yaw_from_quaternion(pose.orientation))
+        with self._lock:
+            if rename and (not name or name in self.fleet.names):
+                name = self.fleet.unique_name(f'{name}_' if name else 'robot')
+            self.fleet.add(name, robot, at)
+            self._io[name] = self._robot_interfaces(name)
+            self._robots_changed()
+        self.get_logger().info(f'spawned {name}: {robot.model.kind} from {robot.source} at '
+                               f'x = {at[0]:g} m, y = {at[1]:g} m, yaw = {at[2]:g} rad')
+        return name
+
+    def delete(self, name: str) -> None:
+        """Remove robot ``name`` and everything it had in ROS; KeyError if there is none."""
+        with self._lock:
+            self.fleet.remove(name)
+            self._destroy_interfaces(self._io.pop(name))
+            self._robots_changed()
+        self.get_logger().info(f'deleted {name}')
+
+    def remove_spawned(self) -> None:
+        """Delete every robot spawned since the start (the fleet file's stay)."""
+        with self._lock:
+            for name in list(self.fleet.spawned):
+                self.delete(name)
+
+    def _robots_changed(self) -> None:
+        """After robots came or went (lock held): the tables, the bridge's, /tf_static."""
+        self._rebuild_tables()
+        if self.bridge is not None:
+            self.bridge.rebuild()
+        if self._pub_static is not None:
+            self._publish_static(self._joint_tf, self._pub_static)
 
     # --- loop -----------------------------------------------------------------------------
     def _advance(self) -> bool:
@@ -322,7 +457,12 @@ class FleetBridge:
     The bridge's parameters (the cmd_vel_bridge table, given to the fleet simulator) apply to
     every robot; each robot's unset limits and gains come from its own model. Ticked before
     each step, like the hosted bridge, so control is synchronous with the steps in every mode.
+    When robots come or go, :meth:`rebuild` remakes the group tables; each robot that stays
+    keeps its controller's state (target, reference, integral) and its last cmd_vel time.
     """
+
+    #: The GroupController arrays that are each robot's own state, a column per robot.
+    STATE = ('reference', 'rate', 'integral', 'target', 'active')
 
     def __init__(self, node: FleetNode) -> None:
         self.node, self.fleet = node, node.fleet
@@ -330,60 +470,112 @@ class FleetBridge:
         p = bridge.BridgeParams.from_dict({n: node.get_parameter(n).value for n in names})
         self.period_ns, self.timeout_ns = p.period_ns, p.ns(p.cmd_vel_timeout)
         self.stamped = p.enable_stamped_cmd_vel
-        values = [{key: node.get_parameter(f'{axis}.{key}').value
-                   for key in bridge.AXIS_PARAMETERS if node.has_parameter(f'{axis}.{key}')}
-                  for axis in AXES]
-        self.controllers, self.groups = [], []
-        self._where: dict[int, tuple[int, int]] = {}
+        self._values = [{key: node.get_parameter(f'{axis}.{key}').value
+                         for key in bridge.AXIS_PARAMETERS
+                         if node.has_parameter(f'{axis}.{key}')} for axis in AXES]
+        self._settings: dict[Any, list[bridge.AxisSettings]] = {}  # per model (shared)
+        #: cmd_vel (robot name, values) as they arrive; the loop thread holds the lock for a
+        #: whole slice of steps in fast mode, so a callback never waits for it.
+        self._arrived: collections.deque[tuple[str, list[float]]] = collections.deque()
+        self._subscriptions: dict[str, Any] = {}
+        self._refused: set[str] = set()  # robots already named in a warning
+        self.controllers: list[fleet_control.GroupController] = []
+        self.groups: list[Any] = []
+        self._members: list[tuple[str, ...]] = []  # per group, its robots in column order
+        self._where: dict[str, tuple[int, int]] = {}
+        self.command_ns: list[np.ndarray] = []
+        self.commanded: list[np.ndarray] = []
+        self.rebuild()
+
+    def rebuild(self) -> None:
+        """
+        Remake the group tables from the fleet's groups (lock held, or at start-up).
+
+        cmd_vel subscriptions follow the robots; robots of kinds the law is not exact for are
+        named in a warning once.
+        """
+        old = self._robot_states()
+        previous = dict(zip(self._members, zip(self.controllers, self.command_ns,
+                                               self.commanded)))
+        self.controllers, self.groups, self._members, self._where = [], [], [], {}
+        self.command_ns, self.commanded = [], []
         for group in self.fleet.groups:
-            members = self.fleet.members(group)
-            if not fleet_control.supported(group.sims[0].model):
-                model = group.sims[0].model
-                node.get_logger().warn(
-                    f'{", ".join(self.fleet.names[i] for i in members)} ({model.kind}, '
-                    f'{model.actuator_kind} actuator): no cmd_vel (the vectorised bridge has '
-                    f'{", ".join(f"{k} ({a})" for k, a in fleet_control.SUPPORTED)}); drive '
-                    'them by wheel_commands or commands')
+            members = tuple(self.fleet.names[i] for i in self.fleet.members(group))
+            model = group.sims[0].model
+            if not fleet_control.supported(model):
+                self._warn_unsupported([n for n in members if n not in self._refused], model)
                 continue
             g = len(self.groups)
+            tables = previous.get(members)  # the same robots as before: their tables as such
+            controller, command_ns, commanded = tables or (
+                fleet_control.GroupController([sim.model for sim in group.sims],
+                                              [self._axes(sim.model) for sim in group.sims]),
+                np.zeros(len(members), dtype=np.int64), np.zeros(len(members), dtype=bool))
             self.groups.append(group)
-            settings: dict[int, list[bridge.AxisSettings]] = {}  # per model (shared by robots)
-            for sim in group.sims:
-                if id(sim.model) not in settings:
-                    settings[id(sim.model)] = [
-                        bridge.axis_settings(sim.model, a, values[a],
-                                             reachable_velocity(sim.model, a))
-                        for a in range(len(AXES))]
-            axes = [settings[id(sim.model)] for sim in group.sims]
-            self.controllers.append(fleet_control.GroupController(
-                [sim.model for sim in group.sims], axes))
-            for j, i in enumerate(members):
-                self._where[i] = (g, j)
-        #: cmd_vel (robot, values) as they arrive; the loop thread holds the lock for a whole
-        #: slice of steps in fast mode, so a callback never waits for it.
-        self._arrived: collections.deque[tuple[int, list[float]]] = collections.deque()
-        self.command_ns = [np.zeros(c.size, dtype=np.int64) for c in self.controllers]
-        self.commanded = [np.zeros(c.size, dtype=bool) for c in self.controllers]
+            self._members.append(members)
+            self.controllers.append(controller)
+            self.command_ns.append(command_ns)
+            self.commanded.append(commanded)
+            for j, name in enumerate(members):
+                self._where[name] = (g, j)
+                if tables is None and name in old:
+                    self._restore(g, j, old[name])
+        in_use = {sim.model for group in self.groups for sim in group.sims}
+        self._settings = {m: axes for m, axes in self._settings.items() if m in in_use}
         kind = TwistStamped if self.stamped else Twist
-        for i in self._where:
-            node.create_subscription(kind, f'{self.fleet.names[i]}/cmd_vel',
-                                     node.robot_callback(i, self._on_cmd_vel), 10)
+        for name in set(self._subscriptions) - set(self._where):
+            self.node.destroy_subscription(self._subscriptions.pop(name))
+        for name in set(self._where) - set(self._subscriptions):
+            self._subscriptions[name] = self.node.create_subscription(
+                kind, f'{name}/cmd_vel', lambda msg, name=name: self._on_cmd_vel(name, msg), 10)
 
-    def _on_cmd_vel(self, i: int, msg: Any) -> None:
+    def _axes(self, model: Any) -> list[bridge.AxisSettings]:
+        """Return the axis settings of ``model`` (made once per model: robots share them)."""
+        if model not in self._settings:
+            self._settings[model] = [
+                bridge.axis_settings(model, a, self._values[a], reachable_velocity(model, a))
+                for a in range(len(AXES))]
+        return self._settings[model]
+
+    def _warn_unsupported(self, names: list[str], model: Any) -> None:
+        if not names:
+            return
+        self._refused.update(names)
+        self.node.get_logger().warn(
+            f'{", ".join(names)} ({model.kind}, {model.actuator_kind} actuator): no cmd_vel '
+            '(the vectorised bridge has '
+            f'{", ".join(f"{k} ({a})" for k, a in fleet_control.SUPPORTED)}); drive them by '
+            'wheel_commands or commands')
+
+    def _robot_states(self) -> dict[str, tuple[list[np.ndarray], int, bool]]:
+        """Per robot: its controller's columns (STATE), last cmd_vel time and whether any."""
+        return {name: ([getattr(self.controllers[g], key)[..., j].copy() for key in self.STATE],
+                       int(self.command_ns[g][j]), bool(self.commanded[g][j]))
+                for name, (g, j) in self._where.items()}
+
+    def _restore(self, g: int, j: int, state: tuple[list[np.ndarray], int, bool]) -> None:
+        columns, command_ns, commanded = state
+        for key, column in zip(self.STATE, columns):
+            getattr(self.controllers[g], key)[..., j] = column
+        self.command_ns[g][j], self.commanded[g][j] = command_ns, commanded
+
+    def _on_cmd_vel(self, name: str, msg: Any) -> None:
         twist = msg.twist if self.stamped else msg
         values = [twist.linear.x, twist.linear.y, twist.angular.z]
         for axis, value in zip(AXES, values):
             if not math.isfinite(value) or abs(value) > ABSURD:
-                self.node.reject(f'{self.fleet.names[i]}/cmd_vel: {axis} = {value!r} (not '
-                                 f'finite or beyond {ABSURD:g})')
+                self.node.reject(f'{name}/cmd_vel: {axis} = {value!r} (not finite or beyond '
+                                 f'{ABSURD:g})')
                 return
-        self._arrived.append((i, values))  # taken by the next step (no wait for the lock)
+        self._arrived.append((name, values))  # taken by the next step (no wait for the lock)
 
     def _take_arrived(self) -> None:
         """Take the cmd_vel that arrived since the last step (loop thread, lock held)."""
         while self._arrived:
-            i, values = self._arrived.popleft()
-            g, j = self._where[i]
+            name, values = self._arrived.popleft()
+            if name not in self._where:
+                continue  # deleted meanwhile
+            g, j = self._where[name]
             controller = self.controllers[g]
             controller.target[:, j] = np.array(values) * controller.controllable[:, j]
             self.command_ns[g][j] = self.fleet.time_ns

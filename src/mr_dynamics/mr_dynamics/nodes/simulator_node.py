@@ -69,6 +69,9 @@ SERVICE_WAIT = 10.0
 class SimulatorNode(Node):
     """Fixed-step dynamics of one robot, with odometry, joint states, TF, clock and services."""
 
+    #: Whether it adds and removes entities (simulation_interfaces SpawnEntity/DeleteEntity).
+    spawns = False
+
     def __init__(self, args: list[str] | None = None, **node_options: Any) -> None:
         """``node_options`` go to rclpy's Node (e.g. ``context``, ``parameter_overrides``)."""
         super().__init__('simulator', automatically_declare_parameters_from_overrides=True,
@@ -248,23 +251,32 @@ class SimulatorNode(Node):
             self._latched.append((publisher, message))
         return wheel_tf.joint_transforms(text, sim.joint_names)
 
-    def _publish_static(self, robots: Sequence[wheel_tf.JointTransforms]) -> None:
-        """Publish the robots' fixed joints once on /tf_static, in one latched message."""
+    def _publish_static(self, robots: Sequence[wheel_tf.JointTransforms],
+                        publisher: Any = None) -> Any:
+        """
+        Publish the robots' fixed joints on /tf_static in one latched message; the publisher.
+
+        Made at the first call (None when there is nothing to publish); a fleet whose robots
+        change publishes the new set on it.
+        """
         p = self.params
-        if p.base_frame_id != urdf.BASE_LINK and (p.publish_robot_description or
-                                                  p.publish_wheel_tf):
+        if publisher is None and p.base_frame_id != urdf.BASE_LINK and (
+                p.publish_robot_description or p.publish_wheel_tf):
             self.get_logger().warn(
                 f"base_frame_id = {p.base_frame_id}: the robot_description's links hang from "
                 f'its root link {urdf.BASE_LINK}, which odom -> {p.base_frame_id} does not '
                 'reach')
         frames = [pair for joints in robots for pair in joints.fixed_frames]
-        if not (p.publish_robot_description and frames):
-            return
+        if publisher is None:
+            if not (p.publish_robot_description and frames):
+                return None
+            publisher = self.create_publisher(TFMessage, '/tf_static', LATCHED_QOS)
         transforms = [t for joints in robots for t in joints.fixed_transforms]
-        publisher = self.create_publisher(TFMessage, '/tf_static', LATCHED_QOS)
         message = cdr.TFMessageEncoder(frames).encode(self.sim.time_ns, transforms)
         publisher.publish(message)
+        self._latched = [(pub, data) for pub, data in self._latched if pub is not publisher]
         self._latched.append((publisher, message))
+        return publisher
 
     def _host_bridge(self, args: list[str] | None) -> CmdVelBridge:
         """Make the cmd_vel bridge node of this process, ticked by the loop before each step."""
@@ -576,8 +588,9 @@ class SimulatorNode(Node):
 
     @staticmethod
     def _pose_problem(request: SetPose.Request, model: Any) -> str:
-        """Why ``request`` cannot teleport ``model`` ('' if it can)."""
-        return SimulatorNode._planar_pose_problem(request.pose, model)
+        """Why ``request`` cannot teleport ``model`` ('' if it can), for the set_pose service."""
+        problem = SimulatorNode._planar_pose_problem(request.pose, model)
+        return f'set_pose: {problem}' if problem else ''
 
     @staticmethod
     def _planar_pose_problem(pose: Any, model: Any) -> str:
@@ -588,10 +601,10 @@ class SimulatorNode(Node):
         values = [p.x, p.y, p.z, q.x, q.y, q.z, q.w]
         roll, pitch = conv.roll_pitch_from_quaternion(q) if norm > 0.0 else (0.0, 0.0)
         if not all(np.isfinite(values)) or norm < 1e-9:
-            return f'set_pose: pose {values} must be finite with a non-zero quaternion'
+            return f'pose {values} must be finite with a non-zero quaternion'
         if abs(p.z) > 1e-9 or max(abs(roll), abs(pitch)) > 1e-9:
             lean = '' if model.planar else ' (a lean is kept as it is)'
-            return (f'set_pose: position.z = {p.z:g}, roll = {roll:g}, pitch = {pitch:g}: must '
+            return (f'position.z = {p.z:g}, roll = {roll:g}, pitch = {pitch:g}: must '
                     f'be 0: it moves the {model.kind} on the ground plane (x, y, yaw){lean}')
         return ''
 
@@ -607,10 +620,10 @@ class SimulatorNode(Node):
         return response
 
     def teleport(self, pose: Any, zero_velocity: bool) -> str:
-        """Move the robot to ``pose`` (geometry_msgs/Pose); why not ('' when done)."""
+        """Move the robot to ``pose`` (geometry_msgs/Pose); why not ('' when done: set_pose)."""
         problem = self._planar_pose_problem(pose, self.sim.model)
         if problem:
-            return problem
+            return f'set_pose: {problem}'
         with self._lock:
             self.sim.teleport(pose.position.x, pose.position.y,
                               conv.yaw_from_quaternion(pose.orientation), zero_velocity)
@@ -633,37 +646,43 @@ class SimulatorNode(Node):
         self._wake.set()
 
     def _on_step(self, request: Step.Request, response: Step.Response) -> Step.Response:
-        error = self.run_steps(request.steps)[1]
+        done, refused, fault = self.run_steps(request.steps)
         with self._lock:
-            response.success = not error
-            response.message = error or f'advanced {request.steps} steps'
+            response.message = refused or fault or (
+                f'advanced {done} steps' if done == request.steps else
+                f'step: interrupted after {done} of {request.steps} steps')
+            response.success = not (refused or fault) and done == request.steps
             response.step = self.sim.step_count
             response.sim_time = conv.stamp(self.sim.time_ns)
             response.state = self._robot_state()
         return response
 
-    def run_steps(self, steps: int,
-                  progress: Callable[[int], bool] | None = None) -> tuple[int, str]:
+    def run_steps(self, steps: int, progress: Callable[[int], bool] | None = None,
+                  chunk: int = pacing.STEP_CHUNK,
+                  refusal: Callable[[int, bool, bool], str] = pacing.step_request_error
+                  ) -> tuple[int, str, str]:
         """
-        Advance ``steps`` while paused: (steps done, why fewer or refused; '' if all done).
+        Advance ``steps`` while paused: (steps done, why refused, the fault that stopped them).
 
-        ``progress(done)`` is called after each chunk; it returns False to stop early.
+        ``refusal(steps, paused, busy)`` says, in the caller's words, why the request is
+        refused ('' to take it). ``progress(done)`` is called after every ``chunk`` steps and
+        at the end; it returns False to stop early. A pause interrupts (fewer steps done).
         """
         with self._lock:
-            error = pacing.step_request_error(steps, self.paused, self._stepping)
-            self._stepping = self._stepping or not error
+            refused = refusal(steps, self.paused, self._stepping)
+            self._stepping = self._stepping or not refused
             self._interrupt_steps = False
-        if error:
-            return 0, error
-        done = self._step_in_chunks(steps, progress)
+        if refused:
+            return 0, refused, ''
+        done = self._step_in_chunks(steps, progress, chunk)
         with self._lock:
             self._stepping = False
-            return done, self.sim.fault or ('' if done == steps else (
-                f'step: interrupted after {done} of {steps} steps'))
+            return done, '', self.sim.fault
 
-    def _step_in_chunks(self, steps: int, progress: Callable[[int], bool] | None) -> int:
+    def _step_in_chunks(self, steps: int, progress: Callable[[int], bool] | None,
+                        chunk: int) -> int:
         """
-        Advance up to ``steps``, releasing the lock every STEP_CHUNK steps.
+        Advance up to ``steps``, releasing the lock every ``chunk`` steps.
 
         Other callbacks run in between. Stops on a fault, on shutdown, when ``pause`` is
         called or when ``progress`` returns False.
@@ -673,7 +692,7 @@ class SimulatorNode(Node):
             with self._lock:
                 if self._interrupt_steps or self._stop.is_set():
                     break
-                for _ in range(min(pacing.STEP_CHUNK, steps - done)):
+                for _ in range(min(chunk, steps - done)):
                     if not self._advance():
                         return done
                     done += 1
@@ -892,12 +911,49 @@ class SimulatorNode(Node):
         view = self.view
         return view is not None and view.subscribed(self._view_topics[publisher])
 
-    def ground_truth(self) -> tuple[int, Any, Any]:
-        """Return (sim time [ns], model.pose3d, model.body_twist3d) of the robot now."""
+    # --- entities (simulation_interfaces; sim_api.ApiSimulator) ----------------------------
+    def entities(self) -> list[str]:
+        """Return the entity names: the robot, named after the namespace (or the node)."""
+        return [self.get_namespace().strip('/') or self.get_name()]
+
+    def _entity(self, name: str) -> Simulation:
+        """Return the Simulation of entity ``name``; KeyError if there is none."""
+        if name not in self.entities():
+            raise KeyError(name)
+        return self.sim
+
+    def entity_ground_truth(self, name: str) -> tuple[int, Any, Any]:
+        """Return (sim time [ns], model.pose3d, model.body_twist3d) of entity ``name`` now."""
         with self._lock:
-            sim = self.sim
+            sim = self._entity(name)
             return (sim.time_ns, sim.model.pose3d(sim.x),
                     sim.model.body_twist3d(sim.x, sim.applied_input()))
+
+    def set_entity_state(self, name: str, pose: Any, twist: tuple[float, float, float]) -> str:
+        """
+        Move entity ``name`` to planar ``pose`` with body ``twist`` (vx, vy, wz); why not.
+
+        '' when done; ValueError naming a twist component the kind cannot have.
+        """
+        with self._lock:
+            sim = self._entity(name)
+            problem = self._planar_pose_problem(pose, sim.model)
+            if not problem:
+                self._place(sim, pose, twist)
+                self._publish_outputs(force=True)
+            return problem
+
+    @staticmethod
+    def _place(sim: Simulation, pose: Any, twist: tuple[float, float, float]) -> None:
+        """
+        Put ``sim``'s robot at planar ``pose`` moving with body ``twist``; odometry from there.
+
+        The model's ``with_twist`` sets the velocity states; its ValueError changes nothing.
+        """
+        model = sim.model
+        px, py, yaw = pose.position.x, pose.position.y, conv.yaw_from_quaternion(pose.orientation)
+        sim.x = model.with_twist(model.with_pose(sim.x, px, py, yaw), twist)
+        sim.teleport(px, py, yaw, zero_velocity=False)
 
     def _robot_state(self) -> RobotState:
         return conv.robot_state(snapshot.take(self.sim), self.world_frame, self.base_frame)
