@@ -162,3 +162,18 @@ def test_a_spawned_robot_resets_to_its_spawn_pose_and_a_time_restart_keeps_state
     crowd.reset()
     assert crowd.state(i).model.pose(crowd.state(i).x) == pose
     assert crowd.state(i).x[3] == 0.0
+
+
+def test_a_robot_keeps_its_phase_for_life_and_a_spawned_one_takes_the_quietest():
+    specs = [fleet.RobotSpec(f'r{k}', robot_file('diff_drive')) for k in range(7)]
+    crowd = fleet.Fleet(specs, SETTINGS)  # 5 phases: r0..r4 at 0..4, r5 at 0, r6 at 1
+    assert [crowd.phase(i) for i in range(7)] == [0, 1, 2, 3, 4, 0, 1]
+    crowd.remove('r0')  # phase 0 now has r5 only, phases 2, 3, 4 one each
+    assert {crowd.names[i]: crowd.phase(i) for i in range(6)} == {
+        'r1': 1, 'r2': 2, 'r3': 3, 'r4': 4, 'r5': 0, 'r6': 1}
+    crowd.remove('r3')  # phase 3 empty: the next robot goes there
+    index = crowd.add('new', fleet.read_robot(uri=robot_file('diff_drive')), (0.0, 0.0, 0.0))
+    assert crowd.phase(index) == 3
+    assert sorted(len(crowd.robots_of_phase(p)) for p in range(5)) == [1, 1, 1, 1, 2]
+    for phase in range(5):  # the group's columns agree with the fleet's phases
+        assert all(crowd.phase(i) == phase for i in crowd.robots_of_phase(phase))

@@ -359,6 +359,8 @@ class Fleet:
                 model, joints = config.load_robot(spec.robot)
                 self._loaded[spec.robot] = Robot(model, joints, spec.robot)
             self.sims.append(self._simulation(self._loaded[spec.robot], spec.initial_pose))
+        #: Each robot's odometry phase (see :meth:`phase`), kept for life.
+        self._phases = [i % settings.odometry_every for i in range(len(self.sims))]
         self.dt_ns = int(round(settings.dt * 1e9))  # as each Simulation's
         self.command_timeout_ns = int(round(settings.command_timeout * 1e9))
         self.step_count = 0
@@ -405,6 +407,7 @@ class Fleet:
         sim.teleport(*pose, zero_velocity=True)  # its odometry starts here and now
         self._bring_up_to_date()
         self.sims.append(sim)
+        self._phases.append(self._quietest_phase())
         self.names += (name,)
         self.spawned.append(name)
         self._regroup()
@@ -415,6 +418,7 @@ class Fleet:
         i = self.index(name)
         self._bring_up_to_date()
         del self.sims[i]
+        del self._phases[i]
         self.names = self.names[:i] + self.names[i + 1:]
         if name in self.spawned:
             self.spawned.remove(name)
@@ -486,9 +490,18 @@ class Fleet:
         Return robot ``i``'s odometry phase, a step offset in the odometry period.
 
         Its odometry runs at the steps k with k % odometry_every == phase: every
-        odometry_every steps, as alone, at its own offset.
+        odometry_every steps, as alone, at its own offset. The fleet file's robot k has phase
+        k % odometry_every; a spawned robot takes the phase with the fewest robots; a robot
+        keeps its phase for life (deleting another does not move it).
         """
-        return i % self.settings.odometry_every
+        return self._phases[i]
+
+    def _quietest_phase(self) -> int:
+        """The phase with the fewest robots (the lowest of those tied)."""
+        counts = [0] * self.settings.odometry_every
+        for phase in self._phases:
+            counts[phase] += 1
+        return counts.index(min(counts))
 
     def index(self, name: str) -> int:
         """Index of robot ``name``; KeyError listing the names."""
