@@ -497,7 +497,7 @@ class Fleet:
         return self._phases[i]
 
     def _quietest_phase(self) -> int:
-        """The phase with the fewest robots (the lowest of those tied)."""
+        """Return the phase with the fewest robots (the lowest of those tied)."""
         counts = [0] * self.settings.odometry_every
         for phase in self._phases:
             counts[phase] += 1
