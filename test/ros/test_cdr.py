@@ -22,7 +22,7 @@ import struct
 from typing import Any
 
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import TransformStamped
+from geometry_msgs.msg import TransformStamped, Twist, TwistStamped, Vector3
 from mr_dynamics_msgs.msg import WheelCommand
 import numpy as np
 import pytest
@@ -341,3 +341,33 @@ def test_published_bytes_arrive_as_the_message(in_process, diff_drive):
     ros.spin_until(all_received)
     for i, (msg, _) in enumerate(outputs):
         assert_fields_equal(received[i], msg)
+
+
+# --- decoding cmd_vel ----------------------------------------------------------------------
+@pytest.mark.parametrize('frame_id', ['', 'b', 'base', 'base_lin', 'robot12/base_link'])
+def test_the_twist_decoder_reads_what_rclpy_serialises(frame_id):
+    values = (0.5, -1e-300, math.inf, -0.0, 2.5e7, math.nan)
+    twist = Twist(linear=Vector3(x=values[0], y=values[1], z=values[2]),
+                  angular=Vector3(x=values[3], y=values[4], z=values[5]))
+    stamped = TwistStamped(twist=twist)
+    stamped.header.frame_id = frame_id
+    stamped.header.stamp = Time(sec=12, nanosec=345)
+    for message, decoder in ((twist, cdr.TwistDecoder(False)),
+                             (stamped, cdr.TwistDecoder(True))):
+        decoded = decoder.decode(serialize_message(message))
+        assert [struct.pack('<d', v) for v in decoded] == \
+            [struct.pack('<d', v) for v in values]  # bit for bit: -0.0, NaN
+
+
+def test_the_twist_decoder_reads_big_endian_and_refuses_short_or_foreign_data():
+    big = b'\x00\x00\x00\x00' + struct.pack('>6d', 1.0, 2.0, 3.0, 4.0, 5.0, 6.0)
+    assert cdr.TwistDecoder(False).decode(big) == (1.0, 2.0, 3.0, 4.0, 5.0, 6.0)
+    data = serialize_message(Twist())
+    with pytest.raises(ValueError, match=r'^51 bytes are too short for geometry_msgs/msg/Twist'):
+        cdr.TwistDecoder(False).decode(data[:51])
+    with pytest.raises(ValueError, match='too short for geometry_msgs/msg/TwistStamped'):
+        cdr.TwistDecoder(True).decode(data[:10])
+    with pytest.raises(ValueError, match=r'encapsulation 0003'):
+        cdr.TwistDecoder(False).decode(b'\x00\x03' + data[2:])
+    with pytest.raises(ValueError, match='encapsulation missing'):
+        cdr.TwistDecoder(True).decode(b'')
