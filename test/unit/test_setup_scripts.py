@@ -1,6 +1,9 @@
 # Copyright 2026 mr_dynamics developers
 # SPDX-License-Identifier: Apache-2.0
-"""The set-up script's decision to build or skip each vendored interface package."""
+"""
+The set-up scripts: the decision to build or skip each vendored interface package, and the
+data files the built workspace installs in mr_dynamics's share directory.
+"""
 
 from __future__ import annotations
 
@@ -8,7 +11,11 @@ import os
 from pathlib import Path
 import subprocess
 
+import pytest
+
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+#: mr_dynamics's share directory in the workspace the set-up builds (colcon's isolated layout).
+SHARE = Path(ROOT, 'install', 'mr_dynamics', 'share', 'mr_dynamics')
 
 
 def run_common(command: str, prefixes: list[str]) -> subprocess.CompletedProcess[str]:
@@ -65,3 +72,16 @@ def test_no_underlay_or_only_our_own_install_skips_nothing(tmp_path):
     other = fake_underlay(tmp_path, 'other_underlay', ['geometry_msgs'])
     assert colcon_skip([own, other]) == ''
     assert colcon_skip([]) == ''
+
+
+@pytest.mark.parametrize('folder, pattern', [('robots', '*.yaml'), ('foxglove', '*.json')])
+def test_the_built_workspace_installs_the_config_files(folder, pattern):
+    """The robot files and the Foxglove layout, as ``ros2 pkg prefix mr_dynamics`` finds them."""
+    source = sorted(Path(ROOT, 'config', folder).glob(pattern))
+    installed = SHARE / 'config' / folder
+    assert source, f'no {pattern} in config/{folder}'
+    assert sorted(p.name for p in installed.glob(pattern)) == [p.name for p in source], (
+        f'{installed} does not hold config/{folder}/{pattern}: is the workspace built '
+        '(scripts/test.sh builds it)?')
+    for path in source:
+        assert (installed / path.name).read_bytes() == path.read_bytes(), path.name

@@ -214,6 +214,30 @@ def test_prefix_starts_every_link_and_no_joint():
     assert sorted(urdf.link_map) == sorted('robot1/' + name for name in plain.link_map)
 
 
+@pytest.mark.parametrize('kind', models.KINDS)
+def test_the_root_link_takes_the_given_name_and_nothing_else_changes(kind):
+    model = models.create(kind)
+    renamed = robot_urdf(model, prefix='robot1/', base_link='base_footprint')
+    assert renamed == robot_urdf(model, prefix='robot1/').replace('"robot1/base_link"',
+                                                                   '"robot1/base_footprint"')
+    urdf = parse(renamed)
+    assert urdf.base_link == 'robot1/base_footprint'
+    assert 'robot1/base_link' not in urdf.link_map
+    assert {joint.parent for joint in urdf.robot.joints} == {'robot1/base_footprint'}
+
+
+@pytest.mark.parametrize('kind, name, reason', [
+    ('diff_drive', '', 'not empty'),
+    ('diff_drive', 'base link', 'without white space'),
+    ('diff_drive', 'chassis', 'the name of a link of the model'),
+    ('car_like', 'front_wheel', 'the name of a link of the model'),
+    ('one_wheel', 'reaction_wheel', 'the name of a link of the model'),
+])
+def test_a_bad_root_link_name_is_refused_naming_it(kind, name, reason):
+    with pytest.raises(ValueError, match=f'base_link = {name!r}: .*{reason}'):
+        robot_urdf(models.create(kind), base_link=name)
+
+
 def test_renamed_joints_name_the_urdf_joints(tmp_path):
     source = os.path.join(ROOT, 'config', 'robots', 'diff_drive.yaml')
     model, _ = config.load_robot(source)
@@ -245,6 +269,18 @@ def test_tool_prints_the_urdf_with_prefix(capsys):
     assert urdf_tool.main([path, '--prefix', 'car/']) == 0
     model, joints = config.load_robot(path)
     assert capsys.readouterr().out == robot_urdf(model, joints, 'car/')
+
+
+def test_tool_names_the_root_link_with_base_link(capsys):
+    path = os.path.join(ROOT, 'config', 'robots', 'omni3.yaml')
+    assert urdf_tool.main([path, '--prefix', 'r2/', '--base-link', 'base_footprint']) == 0
+    model, joints = config.load_robot(path)
+    out = capsys.readouterr().out
+    assert out == robot_urdf(model, joints, 'r2/', 'base_footprint')
+    assert parse(out).base_link == 'r2/base_footprint'
+    assert urdf_tool.main([path, '--base-link', 'chassis']) == 2
+    out, err = capsys.readouterr()
+    assert out == '' and err.count('\n') == 1 and "base_link = 'chassis'" in err
 
 
 @pytest.mark.parametrize('content, field', [

@@ -15,7 +15,7 @@ import io
 import math
 
 from mr_dynamics import models, wheel_tf
-from mr_dynamics.urdf import robot_urdf
+from mr_dynamics.urdf import BASE_LINK, robot_urdf
 import numpy as np
 import pytest
 import yourdfpy
@@ -93,14 +93,15 @@ def test_origin_rotations_and_axes_are_composed_as_yourdfpy_does() -> None:
         check_against_yourdfpy(TILTED, names, positions)
 
 
+@pytest.mark.parametrize('root', [BASE_LINK, 'base_footprint'])
 @pytest.mark.parametrize('kind', models.KINDS)
-def test_the_joints_are_the_declared_parts(kind: str) -> None:
-    """Fixed: each body at base_link; rotating: each wheel and steered wheel at its position."""
+def test_the_joints_are_the_declared_parts(kind: str, root: str) -> None:
+    """Fixed: each body at the root link; rotating: each wheel and steered wheel at its place."""
     model = models.create(kind)
     names = tuple(f'{name}_renamed' for name in model.wheel_joint_names)
-    joints = wheel_tf.joint_transforms(robot_urdf(model, names, PREFIX), names)
+    joints = wheel_tf.joint_transforms(robot_urdf(model, names, PREFIX, root), names)
     description = model.robot_description()
-    base = PREFIX + 'base_link'
+    base = PREFIX + root
     assert {(j.name, j.parent, j.child, j.transform) for j in joints.fixed} == {
         (f'{b.name}_joint', base, PREFIX + b.name, ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0)))
         for b in description.bodies}

@@ -5,8 +5,9 @@ A URDF of a model's declared parts (:meth:`~mr_dynamics.models.Model.robot_descr
 
 Links and joints (REP-105 base_link: x forward, y left, z up):
 
-- ``base_link``, with no inertial: KDL, which robot_state_publisher uses, ignores a root
-  link's inertia and warns about it, so each body hangs on a fixed joint ``<body>_joint``;
+- the root link (``base_link`` unless named otherwise, as the simulator's ``base_frame_id``),
+  with no inertial: KDL, which robot_state_publisher uses, ignores a root link's inertia and
+  warns about it, so each body hangs on a fixed joint ``<body>_joint``;
 - one link per wheel on a continuous joint named as the robot file's joints (the model's
   ``wheel_joint_names`` unless renamed), its axis the wheel's spin axis;
 - one link per steered wheel on a revolute joint, limited to the model's steering limit and
@@ -32,7 +33,7 @@ import xml.etree.ElementTree as ET
 
 from .config import joints_for
 from .models import Model
-from .models.base import Inertia, Vector3
+from .models.base import Inertia, RobotDescription, Vector3
 
 #: Width of a wheel's visual cylinder per unit radius (display only).
 WIDTH_PER_RADIUS = 0.5
@@ -40,19 +41,23 @@ BASE_LINK = 'base_link'
 ORIGIN = (0.0, 0.0, 0.0)
 
 
-def robot_urdf(model: Model[Any], joints: Sequence[str] | None = None, prefix: str = '') -> str:
+def robot_urdf(model: Model[Any], joints: Sequence[str] | None = None, prefix: str = '',
+               base_link: str = BASE_LINK) -> str:
     """
     Return the URDF (XML text) of ``model``; ``joints``: the wheel joint names (None: defaults).
 
     ``joints`` are in the model's wheel order, as :func:`mr_dynamics.config.load_robot`
-    returns them; ``prefix`` starts every link name. ValueError for bad joint names.
+    returns them; ``prefix`` starts every link name; ``base_link`` names the root link, the
+    frame every part hangs from. ValueError for bad joint names, or a root link name that is
+    empty, holds white space or is the name of one of the model's links.
     """
     names = joints_for(model, joints, 'robot_urdf')
     description = model.robot_description()
+    _check_root(base_link, description)
     robot = ET.Element('robot', name=model.kind)
     robot.append(ET.Comment(f' {model.kind} model of mr_dynamics: the masses and inertias are '
                             "the model's (mr_dynamics.urdf) "))
-    base = prefix + BASE_LINK
+    base = prefix + base_link
     ET.SubElement(robot, 'link', name=base)
     for body in description.bodies:
         _link(robot, prefix + body.name, body.mass, body.com, body.inertia)
@@ -85,6 +90,19 @@ def axisymmetric_inertia(axial: float, diametral: float, axis: Vector3) -> Inert
     spread = axial - diametral
     return (diametral + spread * ax * ax, diametral + spread * ay * ay,
             diametral + spread * az * az, spread * ax * ay, spread * ax * az, spread * ay * az)
+
+
+def _check_root(base_link: str, description: RobotDescription) -> None:
+    """Refuse (ValueError) a ``base_link`` the URDF's root link cannot be named."""
+    parts = [*(body.name for body in description.bodies),
+             *(wheel.link for wheel in description.wheels),
+             *(steering.link for steering in description.steering)]
+    if not base_link or any(c.isspace() for c in base_link):
+        raise ValueError(f'robot_urdf: base_link = {base_link!r}: need a link name, not empty '
+                         'and without white space')
+    if base_link in parts:
+        raise ValueError(f'robot_urdf: base_link = {base_link!r}: the name of a link of the '
+                         f'model (its links: {parts})')
 
 
 def _link(robot: ET.Element, name: str, mass: float, com: Vector3, inertia: Inertia

@@ -1,10 +1,12 @@
 # Copyright 2026 mr_dynamics developers
 # SPDX-License-Identifier: Apache-2.0
 """
-``python -m mr_dynamics.tools.urdf ROBOT.yaml [--prefix robot1/]``: print the robot's URDF.
+``python -m mr_dynamics.tools.urdf ROBOT.yaml [--prefix robot1/] [--base-link NAME]``.
 
-The URDF of the robot file's model and joint names (:mod:`mr_dynamics.urdf`), each link name
-prefixed with ``--prefix``. A bad robot file: one line naming the file and field, exit 2.
+Print the URDF of the robot file's model and joint names (:mod:`mr_dynamics.urdf`), each link
+name prefixed with ``--prefix``, its root link named ``--base-link`` (default base_link, as the
+simulator's ``base_frame_id``). A bad robot file or root link name: one line naming the file or
+option and the value, exit 2.
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ import sys
 from typing import Sequence
 
 from mr_dynamics.config import ConfigError, load_robot
-from mr_dynamics.urdf import robot_urdf
+from mr_dynamics.urdf import BASE_LINK, robot_urdf
 
 
 def parser() -> argparse.ArgumentParser:
@@ -24,6 +26,8 @@ def parser() -> argparse.ArgumentParser:
     cli.add_argument('robot', help='robot file (config/robots/*.yaml layout)')
     cli.add_argument('--prefix', default='', help='prefix of every link name, e.g. robot1/ '
                      '(as tf_frame_prefix)')
+    cli.add_argument('--base-link', default=BASE_LINK, metavar='NAME',
+                     help=f'name of the root link (as base_frame_id; default {BASE_LINK})')
     return cli
 
 
@@ -35,7 +39,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ConfigError as err:
         print(f'urdf: {err}', file=sys.stderr)
         return 2
-    sys.stdout.write(robot_urdf(model, joints, args.prefix))
+    try:
+        text = robot_urdf(model, joints, args.prefix, args.base_link)
+    except ValueError as err:
+        print(f'urdf: {err}', file=sys.stderr)
+        return 2
+    sys.stdout.write(text)
     return 0
 
 
