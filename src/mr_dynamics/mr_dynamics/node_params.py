@@ -194,8 +194,8 @@ class SimulatorParams(RobotNodeParams):
                                 'each step with the exact state: its commands act at the same '
                                 'sim times in every mode (realtime, fast, lockstep)')
     foxglove_port: int = port(8765, 'Foxglove WebSocket port of the live view (ws://'
-                              'foxglove_host:port; the robot, TF, odometry, joints, URDF, path); '
-                              '0: off; a taken port only warns (no fleet view)')
+                              'foxglove_host:port; the robot, or every robot of a fleet: TF, '
+                              'odometry, joints, URDF, path); 0: off; a taken port only warns')
     foxglove_host: str = text('127.0.0.1', 'address the Foxglove view binds (0.0.0.0: every '
                               'interface)')
 

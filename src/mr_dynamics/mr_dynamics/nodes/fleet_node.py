@@ -55,6 +55,10 @@ class FleetNode(SimulatorNode):
     Robots come and go through the simulation_interfaces SpawnEntity and DeleteEntity
     (:meth:`spawn`, :meth:`delete`): each has all of the above while it exists, and the
     tables the loop and the bridge use are rebuilt under the lock.
+
+    The Foxglove view (SimulatorNode's) serves /tf, /tf_static and each robot's channels
+    under ``NAME/`` while it exists; each robot's messages are logged as they are published,
+    at its phase.
     """
 
     spawns = True
@@ -163,6 +167,16 @@ class FleetNode(SimulatorNode):
             'services': services,
         }
 
+    def _view_robots(self) -> list[tuple[str, str, dict[str, Any], str]]:
+        """Per robot: its name, topic prefix ``NAME/``, publishers by root topic, odom frame."""
+        return [self._view_robot(name) for name in self.fleet.names]
+
+    def _view_robot(self, name: str) -> tuple[str, str, dict[str, Any], str]:
+        robot = self._io[name]
+        publishers = {f'/{topic}': publisher for topic, publisher in robot['pub'].items()}
+        publishers.update(('/robot_description', pub) for pub, _ in robot['latched'])
+        return name, f'{name}/', publishers, robot['frames'][0]
+
     def _destroy_interfaces(self, robot: dict[str, Any]) -> None:
         """Destroy every publisher, subscription and service of ``robot`` (_robot_interfaces)."""
         for publisher in robot['pub'].values():
@@ -251,9 +265,7 @@ class FleetNode(SimulatorNode):
 
     # --- services -------------------------------------------------------------------------
     def _on_reset(self, request: Reset.Request, response: Reset.Response) -> Reset.Response:
-        with self._lock:
-            self.fleet.reset(reset_time=request.reset_time)
-            self._publish_outputs(force=True)
+        self.reset_simulation(reset_state=True, reset_time=request.reset_time)
         response.success, response.message = True, 'every robot reset to its initial state'
         return response
 
@@ -266,6 +278,8 @@ class FleetNode(SimulatorNode):
         with self._lock:
             with self.fleet.robot(i) as sim:
                 sim.reset()
+            if self.view is not None:  # its trail starts again
+                self._robot_views[self.fleet.names[i]].trail.clear()
             response.state = self._state_of(i)
         response.success, response.message = True, 'reset to the initial state'
         return response
@@ -292,6 +306,7 @@ class FleetNode(SimulatorNode):
                 self.fleet.reset(reset_time=reset_time)
             elif reset_time:
                 self.fleet.restart_time()
+            self._restart_view()
             self._publish_outputs(force=True)
 
     # --- entities (simulation_interfaces; sim_api.ApiSimulator) ----------------------------
@@ -341,6 +356,8 @@ class FleetNode(SimulatorNode):
                 name = self.fleet.unique_name(f'{name}_' if name else 'robot')
             self.fleet.add(name, robot, at)
             self._io[name] = self._robot_interfaces(name)
+            if self.view is not None:
+                self._add_robot_view(*self._view_robot(name))
             self._robots_changed()
         self.get_logger().info(f'spawned {name}: {robot.model.kind} from {robot.source} at '
                                f'x = {at[0]:g} m, y = {at[1]:g} m, yaw = {at[2]:g} rad')
@@ -350,6 +367,8 @@ class FleetNode(SimulatorNode):
         """Remove robot ``name`` and everything it had in ROS; KeyError if there is none."""
         with self._lock:
             self.fleet.remove(name)
+            if self.view is not None:
+                self._remove_robot_view(name)
             self._destroy_interfaces(self._io.pop(name))
             self._robots_changed()
         self.get_logger().info(f'deleted {name}')
@@ -389,18 +408,31 @@ class FleetNode(SimulatorNode):
         odometry update, stamped with this step's sim time; with ``force`` every robot does.
         """
         step, t = self.fleet.step_count, self.fleet.time_ns
-        if self._clock_due(step, force):
+        clock = self._clock_due(step, force)
+        if clock:
             self._pub_clock.publish(self._clock_cdr.encode(t))
         for phase in range(len(self.phases)) if force else (step % self.publish_every,):
             if self.phases[phase]:
                 self._publish_phase(phase, t)
+        if clock and self.view is not None and self.view.watched:
+            self.view.broadcast_time(t)
 
     def _publish_phase(self, phase: int, t: int) -> None:
-        """Publish the outputs of the robots of ``phase`` at sim time ``t`` [ns]; one /tf."""
-        poses = []
+        """
+        Publish the outputs of the robots of ``phase`` at sim time ``t`` [ns]; one /tf.
+
+        The view gets the same bytes while a client watches, and each robot's trail pose when
+        due (kept without clients, for the next one).
+        """
+        poses: list[Any] = []
+        published: list[tuple[Any, bytes]] = []
         wheels = self.params.publish_wheel_tf
+        view = self.view
+        trails = view is not None and self._path_due_now(phase, t)
         for i, listening in zip(self.phases[phase], self._listeners(phase)):
             robot, sim = self._robots[i], self.fleet.state(i)
+            if trails:
+                self._log_path(self._robot_views[self.fleet.names[i]], t, sim)
             pose = sim.odometry_pose3d()
             if self.publish_tf:
                 poses.append(pose)
@@ -409,25 +441,29 @@ class FleetNode(SimulatorNode):
             pub = robot['pub']
             if listening['odom']:
                 vx, vy, wz = sim.odometry_twist
-                pub['odom'].publish(robot['odom'].encode(t, *pose, (vx, vy, 0.0),
-                                                         (0.0, 0.0, wz)))
+                published.append((pub['odom'], robot['odom'].encode(
+                    t, *pose, (vx, vy, 0.0), (0.0, 0.0, wz))))
             if listening['joint_states']:
                 u = sim.applied_input()
-                pub['joint_states'].publish(robot['joints'].encode(
+                published.append((pub['joint_states'], robot['joints'].encode(
                     t, sim.joint_positions.tolist(), sim.joint_velocities.tolist(),
-                    snapshot.wheel_efforts(sim, u)))
+                    snapshot.wheel_efforts(sim, u))))
             if listening['ground_truth']:
                 u = sim.applied_input()
-                pub['ground_truth'].publish(robot['truth'].encode(
-                    t, *sim.model.pose3d(sim.x), *sim.model.body_twist3d(sim.x, u)))
+                published.append((pub['ground_truth'], robot['truth'].encode(
+                    t, *sim.model.pose3d(sim.x), *sim.model.body_twist3d(sim.x, u))))
             if listening['robot_state']:
-                pub['robot_state'].publish(robot['state'].encode(snapshot.take(sim)))
+                published.append((pub['robot_state'], robot['state'].encode(snapshot.take(sim))))
         if poses:
-            self._pub_tf.publish(self._tf_cdr[phase].encode(t, poses))
+            published.append((self._pub_tf, self._tf_cdr[phase].encode(t, poses)))
+        for publisher, data in published:
+            publisher.publish(data)
+        if view is not None and view.watched:
+            self._log_messages(published, t)
 
     def _listeners(self, phase: int) -> list[dict[str, bool]]:
         """
-        Per robot of ``phase``, which topics have subscribers.
+        Per robot of ``phase``, which topics have subscribers (on DDS or in the view).
 
         Re-read every LISTENERS_PERIOD, a phase at a time, so that no step reads them all.
         """
@@ -435,7 +471,7 @@ class FleetNode(SimulatorNode):
         if now - self._listeners_read[phase] >= LISTENERS_PERIOD:
             self._listeners_read[phase] = now
             self._listening[phase] = [
-                {topic: self._listened(pub) for topic, pub in self._robots[i]['pub'].items()}
+                {topic: self._wanted(pub) for topic, pub in self._robots[i]['pub'].items()}
                 for i in self.phases[phase]]
         return self._listening[phase]
 

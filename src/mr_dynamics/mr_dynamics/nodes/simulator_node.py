@@ -4,6 +4,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import gc
 import math
 import os
@@ -35,8 +37,8 @@ from .sim_api import SimulationApi
 from .. import bridge, config, pacing, snapshot, stability, urdf, wheel_tf
 from ..node_params import SimulatorParams
 from ..ros import cdr, conversions as conv
-from ..ros.foxglove_view import FoxgloveServerError, FoxgloveView, PathTrail, \
-    SIMULATOR_CHANNELS
+from ..ros.foxglove_view import FoxgloveServerError, FoxgloveView, PathTrail, ROBOT_CHANNELS, \
+    SHARED_CHANNELS
 from ..ros.params import model_from_node, node_parameters
 from ..ros.runner import run
 from ..sensors import SensorSpec
@@ -66,6 +68,25 @@ GRAPH_CHECK_PERIOD = 5.0
 SERVICE_WAIT = 10.0
 
 
+@dataclasses.dataclass
+class RobotView:
+    """
+    One robot's part of the Foxglove view: the ``topics`` of its ROBOT_CHANNELS.
+
+    ``publishers`` are those whose messages it shows; ``teleop`` is the DDS publisher of what
+    clients send on ``cmd_vel_topic`` (made at the first message), ``shown`` the cmd_vel
+    subscription held while a client watches it.
+    """
+
+    topics: list[str]
+    publishers: list[Any]
+    path_topic: str
+    cmd_vel_topic: str
+    trail: PathTrail
+    teleop: Any = None
+    shown: Any = None
+
+
 class SimulatorNode(Node):
     """Fixed-step dynamics of one robot, with odometry, joint states, TF, clock and services."""
 
@@ -91,10 +112,16 @@ class SimulatorNode(Node):
                           'steps': 0, 'clock_reanchors': 0}
         #: robot_description and /tf_static: (publisher, the CDR it sent once).
         self._latched: list[tuple[Any, bytes]] = []
-        self._view_wanted = False  # set by the interfaces of one robot (not a fleet's)
+        self.view: FoxgloveView | None = None  # started once the interfaces and bridge exist
+        #: Per robot name, its part of the view; publisher -> its channel's topic.
+        self._robot_views: dict[str, RobotView] = {}
+        self._view_topics: dict[Any, str] = {}
+        #: Per publishing phase, the sim time [ns] its robots' next trail poses are due.
+        self._path_due: dict[int, int] = {}
         self._make_interfaces()
         self.bridge = self._host_bridge(args) if self.params.cmd_vel_bridge else None
-        self.view = self._start_view() if self._view_wanted else None
+        if self.params.foxglove_port != 0:
+            self._start_view()
         self._warned_external = False
         # In a fast slice: the messages made and not yet published, and how many publish steps
         # made them (None outside a slice: messages go out at once).
@@ -205,7 +232,7 @@ class SimulatorNode(Node):
             conv.diagonal_covariance(p.twist_covariance_diagonal))
         self._truth_cdr = cdr.OdometryEncoder(self.world_frame, self.base_frame)
         self._joint_tf = self._robot_joints(self.sim, p.tf_frame_prefix, 'robot_description')
-        self._publish_static([self._joint_tf])
+        self._pub_static = self._publish_static([self._joint_tf])
         self._tf_cdr = cdr.TFMessageEncoder(
             ([(self.odom_frame, self.base_frame)] if self.publish_tf else [])
             + (self._joint_tf.rotating_frames if p.publish_wheel_tf else []))
@@ -234,7 +261,6 @@ class SimulatorNode(Node):
         self._make_services()
         self.sim_api = SimulationApi(self, self._service_node)
         self._diag_timer = self.create_timer(1.0, self._publish_diagnostics)
-        self._view_wanted = p.foxglove_port != 0
 
     def _robot_joints(self, sim: Simulation, prefix: str, topic: str
                       ) -> wheel_tf.JointTransforms:
@@ -276,6 +302,8 @@ class SimulatorNode(Node):
         publisher.publish(message)
         self._latched = [(pub, data) for pub, data in self._latched if pub is not publisher]
         self._latched.append((publisher, message))
+        if self.view is not None:
+            self._log_latched([publisher])
         return publisher
 
     def _host_bridge(self, args: list[str] | None) -> CmdVelBridge:
@@ -300,62 +328,109 @@ class SimulatorNode(Node):
                                      '(velocity_commands is false)')
         return hosted
 
-    def _start_view(self) -> FoxgloveView | None:
+    # --- the Foxglove view ----------------------------------------------------------------
+    def _start_view(self) -> None:
         """
-        Serve the Foxglove live view on ``foxglove_host:foxglove_port``.
+        Serve the Foxglove live view on ``foxglove_host:foxglove_port`` (sets :attr:`view`).
 
-        Its channels are the node's topics (resolved in its namespace) plus ``path``; clients
-        may publish ``cmd_vel`` of the type the bridge takes. The node subscribes to cmd_vel
-        only while a client watches it (checked each second). A port that cannot be bound only
-        warns: the simulator runs on without the view.
+        Its channels are /tf, /tf_static and each robot's (:meth:`_add_robot_view`). A port
+        that cannot be bound only warns: the simulator runs on without the view.
         """
         p = self.params
-        cmd_vel_type = TwistStamped if self.bridge is not None and self.bridge.stamped \
+        self._cmd_vel_type = TwistStamped if self.bridge is not None and self.bridge.stamped \
             else Twist
-        self._cmd_vel_topic = self.resolve_topic_name('cmd_vel')
         try:
-            view = FoxgloveView(p.foxglove_host, p.foxglove_port,
-                                on_client_message=self._on_view_message,
-                                client_topics={self._cmd_vel_topic: (_type_name(cmd_vel_type),)},
-                                warn=self.get_logger().warning)
+            self.view = FoxgloveView(p.foxglove_host, p.foxglove_port,
+                                     on_client_message=self._on_view_message, client_topics={},
+                                     warn=self.get_logger().warning)
         except FoxgloveServerError as error:
             self.get_logger().warning(f'{error}: running without the Foxglove view '
                                       '(foxglove_port:=0 turns it off)')
-            return None
-        self._path_topic = self.resolve_topic_name('path')
-        self._view_topics = self._view_channels(view, cmd_vel_type)
-        self._pub_teleop: Any = None  # made at the first client cmd_vel (no idle publisher)
-        self._cmd_vel_type, self._cmd_vel_sub = cmd_vel_type, None
-        self._trail = PathTrail(PATH_POINTS, PATH_SPACING, self.odom_frame)
-        self._next_path_ns = self.sim.time_ns
-        self._log_latched(view)
-        self.get_logger().info(f'Foxglove live view on {view.url} (open it in Foxglove: Open '
-                               'connection, Foxglove WebSocket)')
-        return view
+            return
+        shared = {'/tf': self._pub_tf, '/tf_static': self._pub_static}
+        for root, type_name, latched in SHARED_CHANNELS:
+            publisher = shared[root]
+            if publisher is not None:
+                self.view.add_channel(publisher.topic_name, type_name, latched)
+                self._view_topics[publisher] = publisher.topic_name
+        self._log_latched([self._pub_static])
+        for name, relative, publishers, odom_frame in self._view_robots():
+            self._add_robot_view(name, relative, publishers, odom_frame)
+        self.get_logger().info(f'Foxglove live view on {self.view.url} (open it in Foxglove: '
+                               'Open connection, Foxglove WebSocket)')
 
-    def _view_channels(self, view: FoxgloveView, cmd_vel_type: Any) -> dict[Any, str]:
-        """Add the view's channels; return publisher -> its channel's topic."""
-        publishers = {'/tf': self._pub_tf, '/odom': self._pub_odom,
-                      '/ground_truth': self._pub_truth, '/joint_states': self._pub_joints,
-                      '/robot_state': self._pub_state,
-                      **{f'/{publisher.topic_name.rsplit("/", 1)[-1]}': publisher
-                         for publisher, _ in self._latched}}
-        topics = {}
-        for root_topic, type_name, latched in SIMULATOR_CHANNELS:
-            publisher = publishers.get(root_topic)
-            if root_topic == '/cmd_vel':
-                view.add_channel(self._cmd_vel_topic, _type_name(cmd_vel_type))
-            elif root_topic == '/path':
-                view.add_channel(self._path_topic, type_name)
-            elif publisher is not None:
-                view.add_channel(publisher.topic_name, type_name, latched)
-                topics[publisher] = publisher.topic_name
-        return topics
+    def _view_robots(self) -> list[tuple[str, str, dict[str, Any], str]]:
+        """
+        Per robot: its name, topic prefix, publishers by root topic name, odom frame.
 
-    def _log_latched(self, view: FoxgloveView) -> None:
-        """Send robot_description and /tf_static to the view (again to each new subscriber)."""
+        The root names are those of ROBOT_CHANNELS; a robot without one of them (no
+        robot_description) leaves it out.
+        """
+        publishers = {'/odom': self._pub_odom, '/ground_truth': self._pub_truth,
+                      '/joint_states': self._pub_joints, '/robot_state': self._pub_state}
+        publishers.update(('/robot_description', pub) for pub, _ in self._latched
+                          if pub is not self._pub_static)
+        return [(self.entities()[0], '', publishers, self.odom_frame)]
+
+    def _add_robot_view(self, name: str, relative: str, publishers: dict[str, Any],
+                        odom_frame: str) -> None:
+        """
+        Serve robot ``name``'s channels: its ``publishers``' topics, ``path`` and ``cmd_vel``.
+
+        ``relative`` prefixes its path and cmd_vel topics ('' alone, ``NAME/`` in a fleet).
+        Clients may publish cmd_vel of the type the bridge takes. Its robot_description is
+        sent at once.
+        """
+        view = self.view
+        robot = RobotView([], list(publishers.values()),
+                          self.resolve_topic_name(relative + 'path'),
+                          self.resolve_topic_name(relative + 'cmd_vel'),
+                          PathTrail(PATH_POINTS, PATH_SPACING, odom_frame))
+        for root, type_name, latched in ROBOT_CHANNELS:
+            if root == '/path':
+                topic = robot.path_topic
+            elif root == '/cmd_vel':
+                topic, type_name = robot.cmd_vel_topic, _type_name(self._cmd_vel_type)
+            elif root in publishers:
+                topic = self._view_topics[publishers[root]] = publishers[root].topic_name
+            else:
+                continue
+            view.add_channel(topic, type_name, latched)
+            robot.topics.append(topic)
+        view.add_client_topic(robot.cmd_vel_topic, (_type_name(self._cmd_vel_type),))
+        self._robot_views[name] = robot
+        self._log_latched(robot.publishers)
+
+    def _remove_robot_view(self, name: str) -> None:
+        """Stop serving robot ``name``'s channels (lock held, before its publishers go)."""
+        robot = self._robot_views.pop(name)
+        self.view.remove_client_topic(robot.cmd_vel_topic)
+        for topic in robot.topics:
+            self.view.remove_channel(topic)
+        for publisher in robot.publishers:
+            self._view_topics.pop(publisher, None)
+        if robot.teleop is not None:
+            self.destroy_publisher(robot.teleop)
+        if robot.shown is not None:
+            self.destroy_subscription(robot.shown)
+            robot.shown = None  # a callback still in flight shows nothing
+
+    def _log_latched(self, publishers: Sequence[Any] | None = None) -> None:
+        """Send the latched messages (of ``publishers``; default: all) that have channels."""
         for publisher, message in self._latched:
-            view.log(publisher.topic_name, message, self.sim.time_ns)
+            topic = self._view_topics.get(publisher)
+            if topic is not None and (publishers is None or publisher in publishers):
+                self.view.log(topic, message, self.sim.time_ns)
+
+    def _restart_view(self) -> None:
+        """After the sim time went back: a new view session, the trails emptied, latched sent."""
+        if self.view is None:
+            return
+        self.view.restart_session()
+        for robot in self._robot_views.values():
+            robot.trail.clear()
+        self._path_due.clear()
+        self._log_latched()
 
     def _on_view_message(self, topic: str, type_name: str, data: bytes) -> None:
         """
@@ -368,24 +443,53 @@ class SimulatorNode(Node):
         if problem:
             self._warn_throttled(f'Foxglove {topic}: {problem}; message dropped')
             return
-        with self._lock:
-            if self._pub_teleop is None:
-                self._pub_teleop = self.create_publisher(self._cmd_vel_type, 'cmd_vel', 10)
-        self._pub_teleop.publish(data)
+        with self._lock:  # robots may come and go meanwhile
+            robot = next((r for r in self._robot_views.values() if r.cmd_vel_topic == topic),
+                         None)
+            if robot is None:
+                return
+            if robot.teleop is None:
+                robot.teleop = self.create_publisher(self._cmd_vel_type, topic, 10)
+            robot.teleop.publish(data)
 
     def _watch_cmd_vel(self) -> None:
-        """Subscribe to cmd_vel while a view client watches it, and only then."""
-        watched = self.view.subscribed(self._cmd_vel_topic)
-        if watched and self._cmd_vel_sub is None:
-            self._cmd_vel_sub = self.create_subscription(
-                self._cmd_vel_type, 'cmd_vel', self._on_cmd_vel_seen, 10, raw=True)
-        elif not watched and self._cmd_vel_sub is not None:
-            self.destroy_subscription(self._cmd_vel_sub)
-            self._cmd_vel_sub = None
+        """Subscribe to each robot's cmd_vel while a view client watches it, and only then."""
+        with self._lock:
+            for robot in self._robot_views.values():
+                watched = self.view.subscribed(robot.cmd_vel_topic)
+                if watched and robot.shown is None:
+                    robot.shown = self.create_subscription(
+                        self._cmd_vel_type, robot.cmd_vel_topic,
+                        functools.partial(self._on_cmd_vel_seen, robot), 10, raw=True)
+                elif not watched and robot.shown is not None:
+                    self.destroy_subscription(robot.shown)
+                    robot.shown = None
 
-    def _on_cmd_vel_seen(self, data: bytes) -> None:
+    def _on_cmd_vel_seen(self, robot: RobotView, data: bytes) -> None:
         """Show the view what cmd_vel carries (what the bridge receives), at the sim time."""
-        self.view.log(self._cmd_vel_topic, data, self.sim.time_ns)
+        if robot.shown is not None:  # not removed since
+            self.view.log(robot.cmd_vel_topic, data, self.sim.time_ns)
+
+    def _log_messages(self, messages: list[tuple[Any, bytes]], t: int) -> None:
+        """Hand the view the messages just published (the bytes made for DDS) at ``t`` [ns]."""
+        view = self.view
+        for publisher, data in messages:
+            topic = self._view_topics.get(publisher)
+            if topic is not None:
+                view.log(topic, data, t)
+
+    def _path_due_now(self, phase: int, t: int) -> bool:
+        """Whether the trail poses of ``phase``'s robots are due at ``t`` [ns]; then the next."""
+        if t < self._path_due.get(phase, t):
+            return False
+        self._path_due[phase] = t + PATH_PERIOD_NS
+        return True
+
+    def _log_path(self, robot: RobotView, t: int, sim: Simulation) -> None:
+        """Add ``sim``'s odometry pose to ``robot``'s trail; send the trail to its subscribers."""
+        robot.trail.add(t, *sim.odometry_pose3d())
+        if self.view.watched and self.view.subscribed(robot.path_topic):
+            self.view.log(robot.path_topic, robot.trail.cdr(t), t)
 
     @property
     def lock(self) -> threading.RLock:
@@ -579,11 +683,7 @@ class SimulatorNode(Node):
                 self.sim.reset(reset_time=reset_time and not self.following)
             elif reset_time and not self.following:
                 self.sim.anchor(0)
-            if self.view is not None:
-                self.view.restart_session()
-                self._trail.clear()
-                self._next_path_ns = self.sim.time_ns
-                self._log_latched(self.view)
+            self._restart_view()
             self._publish_outputs(force=True)
 
     @staticmethod
@@ -821,22 +921,12 @@ class SimulatorNode(Node):
             self._log_view(messages, t)
 
     def _log_view(self, messages: list[tuple[Any, bytes]], t: int) -> None:
-        """
-        Hand the view this step's messages (the bytes made for DDS), back to back, at ``t``.
-
-        Then the path trail when due (a pose every ``PATH_PERIOD_NS``) and the sim time.
-        """
-        view = self.view
-        for publisher, data in messages:
-            topic = self._view_topics.get(publisher)
-            if topic is not None:
-                view.log(topic, data, t)
-        if t >= self._next_path_ns:
-            self._next_path_ns = t + PATH_PERIOD_NS
-            self._trail.add(t, *self.sim.odometry_pose3d())
-            if view.subscribed(self._path_topic):
-                view.log(self._path_topic, self._trail.cdr(t), t)
-        view.broadcast_time(t)
+        """Hand the view this step's messages, the path trail when due and the sim time."""
+        self._log_messages(messages, t)
+        if self._path_due_now(0, t):
+            for robot in self._robot_views.values():  # the one robot
+                self._log_path(robot, t, self.sim)
+        self.view.broadcast_time(t)
 
     def _send(self, messages: list[tuple[Any, bytes]], publish_step: bool = False,
               release: bool = True) -> None:
@@ -909,7 +999,7 @@ class SimulatorNode(Node):
         if self._listened(publisher):
             return True
         view = self.view
-        return view is not None and view.subscribed(self._view_topics[publisher])
+        return view is not None and view.watched and view.subscribed(self._view_topics[publisher])
 
     # --- entities (simulation_interfaces; sim_api.ApiSimulator) ----------------------------
     def entities(self) -> list[str]:

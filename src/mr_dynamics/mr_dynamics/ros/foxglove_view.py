@@ -7,7 +7,8 @@ A Foxglove live view the simulator can host: a Foxglove WebSocket server (``foxg
 text of the type and of its dependencies, found on the ament index as rosbag2 and
 foxglove_bridge find them), broadcasts the sim time, accepts client publishing on declared
 topics (Foxglove's Teleop panel on ``/cmd_vel``) and tells the host whether anybody listens to
-a topic, so that nothing is encoded for nobody. It binds ``127.0.0.1`` by default.
+a topic, so that nothing is encoded for nobody. Channels and client topics come and go with the
+host's robots (a fleet's spawned and deleted robots). It binds ``127.0.0.1`` by default.
 
 Clients must speak the ``foxglove.sdk.v1`` subprotocol (the Foxglove app; the server refuses the
 older ``foxglove.websocket.v1`` of Foxglove Studio 1.x and of Lichtblick releases without it).
@@ -29,6 +30,7 @@ import logging
 import math
 import os
 import struct
+import threading
 import time
 from typing import Callable, Iterable, Mapping, Sequence
 
@@ -43,12 +45,15 @@ TIME_RATE = 50.0  # [Hz] of wall time: most broadcast_time sends per second
 CMD_VEL_TYPES = ('geometry_msgs/msg/Twist', 'geometry_msgs/msg/TwistStamped')
 #: Topics a client may publish, and the types each accepts (Foxglove's Teleop panel: cmd_vel).
 CLIENT_TOPICS: Mapping[str, tuple[str, ...]] = {'/cmd_vel': CMD_VEL_TYPES}
-#: The channels a simulator serves (root namespace names) with their types: what the shipped
-#: layout (config/foxglove/mr_dynamics_layout.json) shows. ``latched``: sent again to each new
-#: subscriber, like a transient-local topic.
-SIMULATOR_CHANNELS: tuple[tuple[str, str, bool], ...] = (
+#: The channels every robot of a simulator shares (absolute names) with their types.
+#: ``latched``: sent again to each new subscriber, like a transient-local topic.
+SHARED_CHANNELS: tuple[tuple[str, str, bool], ...] = (
     ('/tf', 'tf2_msgs/msg/TFMessage', False),
     ('/tf_static', 'tf2_msgs/msg/TFMessage', True),
+)
+#: The channels of each robot, named as in the root namespace (a fleet's robot ``NAME`` has
+#: them under ``NAME/``), with their types.
+ROBOT_CHANNELS: tuple[tuple[str, str, bool], ...] = (
     ('/robot_description', 'std_msgs/msg/String', True),
     ('/odom', 'nav_msgs/msg/Odometry', False),
     ('/ground_truth', 'nav_msgs/msg/Odometry', False),
@@ -57,6 +62,9 @@ SIMULATOR_CHANNELS: tuple[tuple[str, str, bool], ...] = (
     ('/cmd_vel', 'geometry_msgs/msg/Twist', False),
     ('/path', 'nav_msgs/msg/Path', False),
 )
+#: The channels a simulator of one robot serves (root namespace names) with their types: what
+#: the shipped layout (config/foxglove/mr_dynamics_layout.json) shows.
+SIMULATOR_CHANNELS: tuple[tuple[str, str, bool], ...] = SHARED_CHANNELS + ROBOT_CHANNELS
 SCHEMA_DELIMITER = '=' * 80
 #: Built-in types of the .msg format (a field of any other type is a message dependency).
 MSG_PRIMITIVES = frozenset((
@@ -161,7 +169,11 @@ class _Listener(ServerListener):
         self._view = view
 
     def on_subscribe(self, client: Client, channel: ChannelView) -> None:
+        self._view._subscribed(client.id, channel.id, True)
         self._view._resend_latched(channel.topic)
+
+    def on_unsubscribe(self, client: Client, channel: ChannelView) -> None:
+        self._view._subscribed(client.id, channel.id, False)
 
     def on_client_advertise(self, client: Client, channel: ClientChannel) -> None:
         self._view._client_advertised(client.id, channel)
@@ -198,6 +210,11 @@ class FoxgloveView:
         self._channels: dict[str, Channel] = {}
         self._latched: dict[str, tuple[bytes, int]] = {}
         self._latched_topics: set[str] = set()
+        self._subscriptions: set[tuple[int, int]] = set()  # (client id, channel id)
+        self._subscriptions_lock = threading.Lock()  # the server has several threads
+        #: Whether any client subscribes to any channel now: a host reads it (an attribute,
+        #: 20 ns) before asking :meth:`subscribed` topic by topic.
+        self.watched = False
         self._on_client_message = on_client_message
         self._client_topics = {topic: tuple(full_type(kind) for kind in kinds)
                                for topic, kinds in client_topics.items()}
@@ -240,6 +257,30 @@ class FoxgloveView:
         if latched:
             self._latched_topics.add(topic)
 
+    def remove_channel(self, topic: str) -> None:
+        """Stop serving ``topic``: its clients are told (unadvertise); KeyError if not served."""
+        channel = self._channel(topic)
+        del self._channels[topic]
+        self._latched_topics.discard(topic)
+        self._latched.pop(topic, None)
+        channel.close()
+
+    def add_client_topic(self, topic: str, type_names: Iterable[str]) -> None:
+        """Accept client messages on ``topic`` of ``type_names`` (``pkg/msg/Name``) from now."""
+        if self._on_client_message is None:
+            raise ValueError(f'client topic {topic!r}: this view takes no client messages '
+                             '(no on_client_message)')
+        self._client_topics[topic] = tuple(full_type(kind) for kind in type_names)
+
+    def remove_client_topic(self, topic: str) -> None:
+        """
+        Drop client messages on ``topic`` from now.
+
+        A client channel already on it stays open: its messages reach the host again if the
+        topic is added back (a robot deleted and spawned again under its name).
+        """
+        self._client_topics.pop(topic, None)
+
     def subscribed(self, topic: str) -> bool:
         """Whether a client subscribes to ``topic`` now (0.2 µs: ask before encoding)."""
         return self._channel(topic).has_sinks()
@@ -280,10 +321,20 @@ class FoxgloveView:
                            f'(channels: {sorted(self._channels)})') from None
 
     # --- on the server's threads ----------------------------------------------------------
+    def _subscribed(self, client_id: int, channel_id: int, subscribes: bool) -> None:
+        """Note a subscription made or ended (a client's unsubscribe, disconnect, a removal)."""
+        with self._subscriptions_lock:
+            if subscribes:
+                self._subscriptions.add((client_id, channel_id))
+            else:
+                self._subscriptions.discard((client_id, channel_id))
+            self.watched = bool(self._subscriptions)
+
     def _resend_latched(self, topic: str) -> None:
         last = self._latched.get(topic)
-        if last is not None:
-            self._channels[topic].log(last[0], log_time=last[1])
+        channel = self._channels.get(topic)  # None: removed meanwhile
+        if last is not None and channel is not None:
+            channel.log(last[0], log_time=last[1])
 
     def _client_advertised(self, client_id: int, channel: ClientChannel) -> None:
         reason = self._refusal(channel)
@@ -317,6 +368,8 @@ class FoxgloveView:
         route = self._client_routes.get((client_id, channel_id))
         if route is None or self._on_client_message is None:
             return  # a refused channel: said so when it was advertised
+        if route[1] not in self._client_topics.get(route[0], ()):
+            return  # its topic was removed since (a deleted robot's cmd_vel)
         try:
             self._on_client_message(route[0], route[1], data)
         except Exception as error:  # the server thread must go on
