@@ -77,6 +77,7 @@ def test_fleet_namespaces_frames_and_robots_kept_apart(test_node, launch, tmp_pa
         depth=100, reliability=ReliabilityPolicy.RELIABLE))
     cmd_vel = test_node.create_publisher(Twist, '/robot1/cmd_vel', 10)
     bad = test_node.create_publisher(Float64MultiArray, '/robot2/commands', 10)
+    bad_twist = test_node.create_publisher(Twist, '/robot2/cmd_vel', 10)
     spin_until(test_node, lambda: all(len(o.messages) > 2 for o in odoms.values()) and
                len(tfs.messages) > 6 and cmd_vel.get_subscription_count(), timeout=20.0)
     # Each robot publishes every 20 steps (50 Hz) at its own phase, robot k of the file at
@@ -100,12 +101,16 @@ def test_fleet_namespaces_frames_and_robots_kept_apart(test_node, launch, tmp_pa
     def driving():
         cmd_vel.publish(twist)
         bad.publish(Float64MultiArray(data=[float('nan'), 0.0]))  # refused, robot2 keeps still
+        nan_turn = Twist()
+        nan_turn.linear.x, nan_turn.angular.z = 0.3, float('nan')
+        bad_twist.publish(nan_turn)  # refused by field, robot2 keeps still
         return abs(odoms['robot1'].last.twist.twist.linear.x - 0.3) < 0.01
     spin_until(test_node, driving, timeout=20.0)
     spin_for(test_node, 0.5)
     assert abs(odoms['robot2'].last.twist.twist.linear.x) < 1e-9
     assert abs(odoms['robot3'].last.twist.twist.linear.x) < 1e-9
     assert 'robot2/commands.data' in proc.output() and proc.alive()
+    assert 'robot2/cmd_vel: angular.z = nan' in proc.output()
 
     set_pose = test_node.create_client(SetPose, '/robot3/set_pose')
     request = SetPose.Request(pose=Pose())

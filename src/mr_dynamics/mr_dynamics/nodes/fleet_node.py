@@ -506,6 +506,7 @@ class FleetBridge:
         p = bridge.BridgeParams.from_dict({n: node.get_parameter(n).value for n in names})
         self.period_ns, self.timeout_ns = p.period_ns, p.ns(p.cmd_vel_timeout)
         self.stamped = p.enable_stamped_cmd_vel
+        self._decoder = cdr.TwistDecoder(self.stamped)
         self._values = [{key: node.get_parameter(f'{axis}.{key}').value
                          for key in bridge.AXIS_PARAMETERS
                          if node.has_parameter(f'{axis}.{key}')} for axis in AXES]
@@ -563,7 +564,8 @@ class FleetBridge:
             self.node.destroy_subscription(self._subscriptions.pop(name))
         for name in set(self._where) - set(self._subscriptions):
             self._subscriptions[name] = self.node.create_subscription(
-                kind, f'{name}/cmd_vel', lambda msg, name=name: self._on_cmd_vel(name, msg), 10)
+                kind, f'{name}/cmd_vel', lambda msg, name=name: self._on_cmd_vel(name, msg), 10,
+                raw=True)
 
     def _axes(self, model: Any) -> list[bridge.AxisSettings]:
         """Return the axis settings of ``model`` (made once per model: robots share them)."""
@@ -595,9 +597,14 @@ class FleetBridge:
             getattr(self.controllers[g], key)[..., j] = column
         self.command_ns[g][j], self.commanded[g][j] = command_ns, commanded
 
-    def _on_cmd_vel(self, name: str, msg: Any) -> None:
-        twist = msg.twist if self.stamped else msg
-        values = [twist.linear.x, twist.linear.y, twist.angular.z]
+    def _on_cmd_vel(self, name: str, data: bytes) -> None:
+        """Check a robot's cmd_vel, read from its CDR (no message object: many robots)."""
+        try:
+            vx, vy, _, _, _, wz = self._decoder.decode(data)
+        except ValueError as err:
+            self.node.reject(f'{name}/cmd_vel: {err}')
+            return
+        values = [vx, vy, wz]
         for axis, value in zip(AXES, values):
             if not math.isfinite(value) or abs(value) > ABSURD:
                 self.node.reject(f'{name}/cmd_vel: {axis} = {value!r} (not finite or beyond '

@@ -267,9 +267,14 @@ class SimulatorNode(Node):
         """
         Return the URDF joints of ``sim``'s robot, its links prefixed with ``prefix``.
 
-        With ``publish_robot_description`` the URDF goes out once on ``topic``, latched.
+        Its root link is ``prefix`` + base_frame_id, so that odom -> base frame reaches the
+        wheels. With ``publish_robot_description`` the URDF goes out once on ``topic``, latched.
         """
-        text = urdf.robot_urdf(sim.model, sim.joint_names, prefix)
+        try:
+            text = urdf.robot_urdf(sim.model, sim.joint_names, prefix, self.params.base_frame_id)
+        except ValueError as err:
+            raise config.ConfigError(f'base_frame_id = {self.params.base_frame_id!r}: cannot be '
+                                     f'the root link of the robot_description: {err}') from None
         if self.params.publish_robot_description:
             publisher = self.create_publisher(String, topic, LATCHED_QOS)
             message = serialize_message(String(data=text))
@@ -286,12 +291,6 @@ class SimulatorNode(Node):
         change publishes the new set on it.
         """
         p = self.params
-        if publisher is None and p.base_frame_id != urdf.BASE_LINK and (
-                p.publish_robot_description or p.publish_wheel_tf):
-            self.get_logger().warn(
-                f"base_frame_id = {p.base_frame_id}: the robot_description's links hang from "
-                f'its root link {urdf.BASE_LINK}, which odom -> {p.base_frame_id} does not '
-                'reach')
         frames = [pair for joints in robots for pair in joints.fixed_frames]
         if publisher is None:
             if not (p.publish_robot_description and frames):
