@@ -232,6 +232,7 @@ def test_an_entity_twist_is_set_for_every_kind_that_can_have_it(test_node, launc
     twist = Twist(linear=Vector3(x=0.3, y=0.2), angular=Vector3(z=0.25))
     forward = Twist(linear=Vector3(x=0.3 * math.cos(yaw), y=0.3 * math.sin(yaw)),
                     angular=Vector3(z=0.25))  # no lateral velocity in the body frame
+    set_forward = []
     for kind in models.KINDS:
         api, model = apis[kind], models.create(kind)
         for wanted in (twist, forward):
@@ -252,8 +253,9 @@ def test_an_entity_twist_is_set_for_every_kind_that_can_have_it(test_node, launc
                     assert abs(got - getattr(getattr(wanted, part), axis)) < 1e-9, \
                         (kind, part, axis)
             assert (state.pose.position.x, state.pose.position.y) == (1.5, -0.5)
-    settable = [k for k in models.KINDS if not models.model_class(k).kinematic]
-    assert len(settable) >= 6  # the test covers the kinds with velocity states
+            set_forward += [kind] if wanted is forward else []
+    # Every kind with velocity states takes a forward twist (none refused by mistake).
+    assert set_forward == [k for k in models.KINDS if not models.model_class(k).kinematic]
     refused = apis['diff_drive']('set_entity_state', entity='diff_drive', state=EntityState(
         pose=target, twist=Twist(angular=Vector3(x=0.1)))).result
     assert refused.result == Result.RESULT_FEATURE_UNSUPPORTED

@@ -91,7 +91,8 @@ def test_features_state_machine_and_stepping(launch, test_node):
 
     assert api.state() == S.STATE_PLAYING
     refused = api('step_simulation', steps=1).result
-    assert refused.result == Result.RESULT_OPERATION_FAILED and 'playing' in refused.error_message
+    assert refused.result == Result.RESULT_OPERATION_FAILED and 'pause the simulator first' in \
+        refused.error_message
     feedback, status, outcome = api.simulate(10)
     assert outcome.result == Result.RESULT_OPERATION_FAILED and not feedback
     assert api.set_state(S.STATE_PLAYING).result == SetSimulationState.Response \

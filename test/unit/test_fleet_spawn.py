@@ -82,14 +82,15 @@ def test_spawning_refuses_bad_and_taken_names_and_kinds_a_fleet_cannot_step():
 
 # --- the same doubles as alone ----------------------------------------------------------------
 def drive(crowd: fleet.Fleet, lone_sims: dict[str, Simulation], steps: int,
-          rng: np.random.Generator) -> None:
+          rng: np.random.Generator, hold_first: bool = True) -> None:
     """
     Step the fleet and the lone robots together, new commands every 40 steps.
 
     Each stays fresh (timeout 50 steps): the watchdog's brake is equal only within rounding.
+    Without ``hold_first`` the commands held before go on until step 40.
     """
     for step in range(steps):
-        if step % 40 == 0:
+        if step % 40 == 0 and (step or hold_first):
             for name, sim in lone_sims.items():
                 u = rng.uniform(np.maximum(sim.low, -1.0), np.minimum(sim.high, 1.0))
                 sim.hold(u)
@@ -98,6 +99,12 @@ def drive(crowd: fleet.Fleet, lone_sims: dict[str, Simulation], steps: int,
         assert crowd.step() == []
         for sim in lone_sims.values():
             assert sim.step()
+
+
+def held(crowd: fleet.Fleet) -> dict[str, tuple[list[float], int | None]]:
+    """Each robot's held command and its time [ns]."""
+    return {name: (crowd.state(i).command.tolist(), crowd.state(i).command_time_ns)
+            for i, name in enumerate(crowd.names)}
 
 
 def assert_same_doubles(crowd: fleet.Fleet, lone_sims: dict[str, Simulation]) -> None:
@@ -119,6 +126,7 @@ def test_spawned_and_remaining_robots_follow_the_same_doubles_as_alone():
 
     # One of a kind already there (it joins that group), one of a new kind (a new group).
     groups = len(crowd.groups)
+    before = held(crowd)
     for name, kind, pose in (('d', 'diff_drive', (3.0, 0.0, 0.2)),
                              ('e', 'omni3', (0.0, -3.0, 1.0))):
         robot = fleet.read_robot(uri=robot_file(kind))
@@ -127,6 +135,9 @@ def test_spawned_and_remaining_robots_follow_the_same_doubles_as_alone():
         assert crowd.state(index).x.tolist() == lone(robot, pose).x.tolist()  # at rest there
         lone_sims[name] = lone(robot, pose)
     assert len(crowd.groups) == groups + 1 and crowd.spawned == ['d', 'e']
+    assert {n: c for n, c in held(crowd).items() if n in before} == before  # kept
+    drive(crowd, lone_sims, 30, rng, hold_first=False)  # on the commands held before
+    assert_same_doubles(crowd, lone_sims)
     assert sorted(len(g.members) for g in crowd.groups) == [1, 1, 3]
     assert sorted(i for p in range(SETTINGS.odometry_every)
                   for i in crowd.robots_of_phase(p)) == list(range(5))
@@ -134,9 +145,13 @@ def test_spawned_and_remaining_robots_follow_the_same_doubles_as_alone():
     assert_same_doubles(crowd, lone_sims)
     assert crowd.state(crowd.index('e')).x[3] != 0.0  # it moved
 
+    before = held(crowd)
     crowd.remove('a')  # a file's robot: the others keep their state and commands
     crowd.remove('e')  # the last of its kind: its group goes
-    del lone_sims['a'], lone_sims['e']
+    del lone_sims['a'], lone_sims['e'], before['a'], before['e']
+    assert held(crowd) == before
+    drive(crowd, lone_sims, 30, rng, hold_first=False)
+    assert_same_doubles(crowd, lone_sims)
     assert crowd.names == ('b', 'c', 'd') and crowd.spawned == ['d'] and len(crowd.groups) == 2
     with pytest.raises(KeyError, match='a'):
         crowd.index('a')

@@ -164,6 +164,20 @@ def test_anchor_restarts_the_timeline_and_drops_the_held_command():
     assert sim.time_ns == 7_001_000_000
 
 
+def test_odometry_goes_on_across_an_anchor():
+    # A unicycle at 0.2 m/s for 25 steps, then (anchored at step 25) 0.5 m/s: the first
+    # odometry reading after the anchor spans the 15 steps since the reading at step 20.
+    sim = make('unicycle', command_timeout=10.0, odometry_every=10)
+    sim.hold(np.array([0.2, 0.0]))
+    for _ in range(25):
+        sim.step()
+    sim.anchor(0)
+    sim.hold(np.array([0.5, 0.0]))
+    for _ in range(10):
+        sim.step()
+    assert sim.odometry_twist[0] == pytest.approx((5 * 0.2 + 10 * 0.5) / 15, rel=1e-9)
+
+
 def test_speed_beyond_the_physical_bound_is_a_fault():
     sim = make(command_timeout=10.0, speed_limit=0.3)
     sim.hold(np.array([1.0, 1.0]))

@@ -57,7 +57,8 @@ class SpawnError(ValueError):
 
     One of ``name_invalid``, ``name_taken``, ``no_resource``, ``format`` (not a robot YAML
     file), ``parse`` (unreadable, or a bad field), ``kind`` (no vectorised dynamics),
-    ``step`` (the fleet's step is beyond the robot's stability limit).
+    ``step`` (the fleet's step is beyond the robot's stability limit), ``pose`` (not a planar
+    pose), ``failed`` (its ROS side could not be made: the fleet is left as it was).
     """
 
     def __init__(self, reason: str, message: str) -> None:

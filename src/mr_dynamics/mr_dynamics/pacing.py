@@ -74,13 +74,18 @@ def follow(clock_ns: int, sim_ns: int | None, dt_ns: int, max_lag_ns: int) -> Fo
     return Follow(None, (clock_ns - sim_ns) // dt_ns)
 
 
-def step_request_error(steps: int, paused: bool, busy: bool) -> str:
-    """Why a ``step`` request for ``steps`` is refused ('' if it is accepted)."""
+def step_request_error(steps: int, paused: bool, busy: bool, service: str = 'step',
+                       pause_how: str = 'pause service, or mode lockstep') -> str:
+    """
+    Why a request of ``service`` for ``steps`` is refused ('' if it is accepted).
+
+    ``pause_how`` tells how to pause, in the words of the API the request came through.
+    """
     if not paused:
-        return 'step: pause the simulator first (pause service, or mode lockstep)'
+        return f'{service}: pause the simulator first ({pause_how})'
     if busy:
-        return 'step: another step request is still running'
+        return f'{service}: another step request is still running'
     if steps > MAX_STEPS_PER_CALL:
-        return (f'step: steps = {steps} is more than the maximum {MAX_STEPS_PER_CALL} per call '
-                '(a negative count arrives as 2^32 - 1); call again for more')
+        return (f'{service}: steps = {steps} is more than the maximum {MAX_STEPS_PER_CALL} per '
+                'call (a negative count arrives as 2^32 - 1); call again for more')
     return ''

@@ -86,7 +86,8 @@ class Simulation:
         #: Steps between encoder-odometry updates (a robot's odometry runs at its control rate).
         self.odometry_every = max(1, int(odometry_every))
         self.fault = ''
-        self.start_ns = 0
+        self.start_ns = self.step_count = 0
+        self._odometry_from = 0  # the step of the odometry's last reading
         joints = len(model.wheel_positions(self.initial_state))
         self.sensors = Sensors(sensors, [i not in model.steering_joints for i in range(joints)],
                                lateral=model.twist_indices[1] is not None)
@@ -129,8 +130,10 @@ class Simulation:
         """
         Restart the timeline at ``time_ns`` (step count 0), keeping the state.
 
-        The held command is dropped, since its stamp belongs to the old timeline.
+        The held command is dropped, since its stamp belongs to the old timeline; the odometry
+        goes on, its last reading counted on the new timeline.
         """
+        self._odometry_from -= self.step_count
         self.start_ns, self.step_count = int(time_ns), 0
         self.command_time_ns = None
 

@@ -5,9 +5,10 @@
 from __future__ import annotations
 
 import collections
+import contextlib
 import math
 import time
-from typing import Any, Callable
+from typing import Any, Callable, Iterator
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Twist, TwistStamped
@@ -30,7 +31,7 @@ from ..control import AXES, reachable_velocity
 from ..node_params import SimulatorParams
 from ..ros import cdr, conversions as conv
 from ..sensors import SensorSpec
-from ..simulation import CommandError
+from ..simulation import CommandError, Simulation
 
 #: Subscriber counts are read this often [s, wall time]: a fleet has hundreds of publishers.
 LISTENERS_PERIOD = 0.25
@@ -81,7 +82,7 @@ class FleetNode(SimulatorNode):
         for model in {id(sim.model): sim.model for sim in self.fleet.sims}.values():
             self._check_dt(model, p.dt, p.integrator, p.unstable_dt)
         self.robot_source = p.fleet_file
-        self.robot_kind = 'fleet of ' + ', '.join(sorted({s.model.kind for s in self.fleet.sims}))
+        self.robot_kind = self._fleet_kinds()
         self.mode, self.rtf = p.mode, p.real_time_factor
         self.paused = self.mode == 'lockstep'
         self._set_clock_policy(p)
@@ -216,7 +217,12 @@ class FleetNode(SimulatorNode):
         """Return a service callback that serves robot ``name`` by its index at the call."""
         def callback(request: Any, response: Any) -> Any:
             with self._lock:
-                return serve(self.fleet.index(name), request, response)
+                try:
+                    i = self.fleet.index(name)
+                except KeyError:  # deleted between the request and the lock
+                    response.success, response.message = False, f'{name}: deleted'
+                    return response
+                return serve(i, request, response)
         return callback
 
     def _host_bridge(self, args: list[str] | None) -> FleetBridge:
@@ -314,37 +320,26 @@ class FleetNode(SimulatorNode):
         """Return the entity names: every robot, by its name (its namespace)."""
         return list(self.fleet.names)
 
-    def entity_ground_truth(self, name: str) -> tuple[int, Any, Any]:
-        """Return (sim time [ns], model.pose3d, model.body_twist3d) of robot ``name`` now."""
-        with self._lock:
-            sim = self.fleet.state(self.fleet.index(name))
-            return (sim.time_ns, sim.model.pose3d(sim.x),
-                    sim.model.body_twist3d(sim.x, sim.applied_input()))
+    def _entity(self, name: str) -> Simulation:
+        """Return robot ``name``'s Simulation, up to date, to read; KeyError if there is none."""
+        return self.fleet.state(self.fleet.index(name))
 
-    def set_entity_state(self, name: str, pose: Any, twist: tuple[float, float, float]) -> str:
-        """
-        Move robot ``name`` to planar ``pose`` with body ``twist`` (vx, vy, wz); why not.
-
-        '' when done; ValueError naming a twist component the kind cannot have.
-        """
-        with self._lock:
-            i = self.fleet.index(name)
-            problem = self._planar_pose_problem(pose, self.fleet.sims[i].model)
-            if not problem:
-                with self.fleet.robot(i) as sim:
-                    self._place(sim, pose, twist)
-            return problem
+    @contextlib.contextmanager
+    def _changing_entity(self, name: str) -> Iterator[Simulation]:
+        """Yield robot ``name``'s Simulation for a change, which goes back into the fleet."""
+        with self.fleet.robot(self.fleet.index(name)) as sim:
+            yield sim
 
     def spawn(self, name: str, robot: fleet.Robot, pose: Any, rename: bool) -> str:
         """
         Add ``robot`` as ``name`` at planar ``pose``, at rest, with its interfaces; its name.
 
         With ``rename`` an empty or taken name becomes a free ``robotN`` or ``<name>_N``.
-        fleet.SpawnError for the name, the kind or the step; ValueError for the pose.
+        fleet.SpawnError for the name, the kind, the step, the pose or its ROS side.
         """
         problem = self._planar_pose_problem(pose, robot.model)
         if problem:
-            raise ValueError(f'initial_pose: {problem}')
+            raise fleet.SpawnError('pose', f'initial_pose: {problem}')
         p = self.params
         try:
             self._check_dt(robot.model, p.dt, p.integrator, p.unstable_dt)
@@ -355,7 +350,11 @@ class FleetNode(SimulatorNode):
             if rename and (not name or name in self.fleet.names):
                 name = self.fleet.unique_name(f'{name}_' if name else 'robot')
             self.fleet.add(name, robot, at)
-            self._io[name] = self._robot_interfaces(name)
+            try:
+                self._io[name] = self._robot_interfaces(name)
+            except Exception as err:  # its ROS side (URDF, publishers): the fleet unchanged
+                self.fleet.remove(name)
+                raise fleet.SpawnError('failed', f'{robot.source}: {err}') from None
             if self.view is not None:
                 self._add_robot_view(*self._view_robot(name))
             self._robots_changed()
@@ -379,8 +378,13 @@ class FleetNode(SimulatorNode):
             for name in list(self.fleet.spawned):
                 self.delete(name)
 
+    def _fleet_kinds(self) -> str:
+        """Return 'fleet of KIND, ...' (the diagnostics' hardware_id)."""
+        return 'fleet of ' + ', '.join(sorted({s.model.kind for s in self.fleet.sims}))
+
     def _robots_changed(self) -> None:
         """After robots came or went (lock held): the tables, the bridge's, /tf_static."""
+        self.robot_kind = self._fleet_kinds()
         self._rebuild_tables()
         if self.bridge is not None:
             self.bridge.rebuild()
@@ -511,10 +515,12 @@ class FleetBridge:
                          for key in bridge.AXIS_PARAMETERS
                          if node.has_parameter(f'{axis}.{key}')} for axis in AXES]
         self._settings: dict[Any, list[bridge.AxisSettings]] = {}  # per model (shared)
-        #: cmd_vel (robot name, values) as they arrive; the loop thread holds the lock for a
-        #: whole slice of steps in fast mode, so a callback never waits for it.
-        self._arrived: collections.deque[tuple[str, list[float]]] = collections.deque()
+        #: cmd_vel (robot name, its subscription's token, values) as they arrive; the loop
+        #: thread holds the lock for a whole slice of steps in fast mode, so a callback never
+        #: waits for it.
+        self._arrived: collections.deque[tuple[str, object, list[float]]] = collections.deque()
         self._subscriptions: dict[str, Any] = {}
+        self._tokens: dict[str, object] = {}  # per robot, its cmd_vel subscription's token
         self._refused: set[str] = set()  # robots already named in a warning
         self.controllers: list[fleet_control.GroupController] = []
         self.groups: list[Any] = []
@@ -562,9 +568,12 @@ class FleetBridge:
         kind = TwistStamped if self.stamped else Twist
         for name in set(self._subscriptions) - set(self._where):
             self.node.destroy_subscription(self._subscriptions.pop(name))
+            del self._tokens[name]
         for name in set(self._where) - set(self._subscriptions):
+            token = self._tokens[name] = object()  # this subscription's, not a namesake's
             self._subscriptions[name] = self.node.create_subscription(
-                kind, f'{name}/cmd_vel', lambda msg, name=name: self._on_cmd_vel(name, msg), 10,
+                kind, f'{name}/cmd_vel',
+                lambda data, name=name, token=token: self._on_cmd_vel(name, token, data), 10,
                 raw=True)
 
     def _axes(self, model: Any) -> list[bridge.AxisSettings]:
@@ -597,7 +606,7 @@ class FleetBridge:
             getattr(self.controllers[g], key)[..., j] = column
         self.command_ns[g][j], self.commanded[g][j] = command_ns, commanded
 
-    def _on_cmd_vel(self, name: str, data: bytes) -> None:
+    def _on_cmd_vel(self, name: str, token: object, data: bytes) -> None:
         """Check a robot's cmd_vel, read from its CDR (no message object: many robots)."""
         try:
             vx, vy, _, _, _, wz = self._decoder.decode(data)
@@ -610,14 +619,14 @@ class FleetBridge:
                 self.node.reject(f'{name}/cmd_vel: {axis} = {value!r} (not finite or beyond '
                                  f'{ABSURD:g})')
                 return
-        self._arrived.append((name, values))  # taken by the next step (no wait for the lock)
+        self._arrived.append((name, token, values))  # taken by the next step (no lock wait)
 
     def _take_arrived(self) -> None:
         """Take the cmd_vel that arrived since the last step (loop thread, lock held)."""
         while self._arrived:
-            name, values = self._arrived.popleft()
-            if name not in self._where:
-                continue  # deleted meanwhile
+            name, token, values = self._arrived.popleft()
+            if self._tokens.get(name) is not token:
+                continue  # its robot deleted meanwhile (and maybe another spawned as name)
             g, j = self._where[name]
             controller = self.controllers[g]
             controller.target[:, j] = np.array(values) * controller.controllable[:, j]

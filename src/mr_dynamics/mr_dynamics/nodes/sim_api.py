@@ -11,6 +11,7 @@ and delete when it ``spawns``), which the simulator of one robot and the fleet i
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 import threading
@@ -47,7 +48,9 @@ SPAWN_CODES = {'name_invalid': SpawnEntity.Response.NAME_INVALID,
                'format': SpawnEntity.Response.UNSUPPORTED_FORMAT,
                'parse': SpawnEntity.Response.RESOURCE_PARSE_ERROR,
                'kind': Result.RESULT_FEATURE_UNSUPPORTED,
-               'step': Result.RESULT_OPERATION_FAILED}
+               'step': Result.RESULT_OPERATION_FAILED,
+               'pose': SpawnEntity.Response.INVALID_POSE,
+               'failed': Result.RESULT_OPERATION_FAILED}
 TWIST_AXES = ('linear.x', 'linear.y', 'linear.z', 'angular.x', 'angular.y', 'angular.z')
 GroundTruth = tuple[int, Any, Any]  # sim time [ns], Model.pose3d, Model.body_twist3d
 
@@ -109,16 +112,8 @@ def result(code: int, message: str = '') -> Result:
 
 def step_refusal(service: str) -> Callable[[int, bool, bool], str]:
     """Return why ``service`` refuses a request of ``steps`` (paused, busy): '' to take it."""
-    def refusal(steps: int, paused: bool, busy: bool) -> str:
-        if not paused:
-            return f'{service}: the simulation is playing: pause it first'
-        if busy:
-            return f'{service}: another step request is still running'
-        if steps > pacing.MAX_STEPS_PER_CALL:
-            return (f'{service}: steps = {steps} is more than the maximum '
-                    f'{pacing.MAX_STEPS_PER_CALL} per call; call again for more')
-        return ''
-    return refusal
+    return functools.partial(pacing.step_request_error, service=service,
+                             pause_how='set_simulation_state to STATE_PAUSED')
 
 
 def feedback_every(steps: int) -> int:
@@ -440,6 +435,10 @@ class SimulationApi:
         """
         service, codes = 'spawn_entity', SpawnEntity.Response
         namespace = request.entity_namespace.strip('/')
+        if '/' in namespace:
+            return result(codes.NAMESPACE_INVALID,
+                          f'{service}: entity_namespace = {request.entity_namespace!r}: a robot '
+                          "has one namespace level, its name (no '/' inside)"), ''
         name = request.name or namespace
         if namespace and name != namespace:
             return result(codes.NAMESPACE_INVALID,
@@ -465,8 +464,6 @@ class SimulationApi:
                                         rename=request.allow_renaming and not namespace)
         except fleet.SpawnError as err:
             return result(SPAWN_CODES[err.reason], f'{service}: {err}'), ''
-        except ValueError as err:  # the pose: not on the ground plane
-            return result(codes.INVALID_POSE, f'{service}: {err}'), ''
         return result(Result.RESULT_OK), name
 
     def _on_delete(self, request: Any, response: Any) -> Any:

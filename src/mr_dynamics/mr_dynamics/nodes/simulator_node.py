@@ -4,6 +4,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
 import gc
@@ -12,7 +13,7 @@ import os
 import sys
 import threading
 import time
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Iterator, Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Twist, TwistStamped
@@ -534,8 +535,15 @@ class SimulatorNode(Node):
                 (SetBool, 'pause', self._on_pause), (Step, 'step', self._on_step)]
 
     def _spin_services(self) -> None:
+        """Serve until stopped; a service callback that raises is logged, the others go on."""
         while not self._stop.is_set() and self.context.ok():
-            self._service_executor.spin_once(timeout_sec=SERVICE_WAIT)
+            try:
+                self._service_executor.spin_once(timeout_sec=SERVICE_WAIT)
+            except Exception as err:  # a bug in one callback must not end every service
+                if self._stop.is_set() or not self.context.ok():
+                    return
+                self.get_logger().error(f'a service callback failed: {type(err).__name__}: '
+                                        f'{err}')
 
     def start(self) -> None:
         """
@@ -1006,10 +1014,16 @@ class SimulatorNode(Node):
         return [self.get_namespace().strip('/') or self.get_name()]
 
     def _entity(self, name: str) -> Simulation:
-        """Return the Simulation of entity ``name``; KeyError if there is none."""
+        """Return the Simulation of entity ``name``, to read; KeyError if there is none."""
         if name not in self.entities():
             raise KeyError(name)
         return self.sim
+
+    @contextlib.contextmanager
+    def _changing_entity(self, name: str) -> Iterator[Simulation]:
+        """Yield the Simulation of entity ``name`` for a change; publish its outputs after it."""
+        yield self._entity(name)
+        self._publish_outputs(force=True)
 
     def entity_ground_truth(self, name: str) -> tuple[int, Any, Any]:
         """Return (sim time [ns], model.pose3d, model.body_twist3d) of entity ``name`` now."""
@@ -1025,11 +1039,10 @@ class SimulatorNode(Node):
         '' when done; ValueError naming a twist component the kind cannot have.
         """
         with self._lock:
-            sim = self._entity(name)
-            problem = self._planar_pose_problem(pose, sim.model)
+            problem = self._planar_pose_problem(pose, self._entity(name).model)
             if not problem:
-                self._place(sim, pose, twist)
-                self._publish_outputs(force=True)
+                with self._changing_entity(name) as sim:
+                    self._place(sim, pose, twist)
             return problem
 
     @staticmethod

@@ -423,8 +423,8 @@ class TwistDecoder:
 
     For subscriptions made with ``raw=True``: the values come straight from the bytes, some 20
     times faster than rclpy building the message (0.4 µs against 7.8 µs here; worth it where
-    hundreds of robots take cmd_vel in one process). Either byte order of XCDR1 is read (the encapsulation header says
-    which); data too short for the type is refused with its length.
+    hundreds of robots take cmd_vel in one process). Either byte order of XCDR1 is read (the
+    encapsulation header says which); data too short for the type is refused with its length.
     """
 
     _DOUBLES = {b'\x00\x01': struct.Struct('<6d'), b'\x00\x00': struct.Struct('>6d')}
