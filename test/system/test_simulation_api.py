@@ -70,6 +70,8 @@ class Api:
             handle.cancel_goal_async()
         done = handle.get_result_async()
         spin_until(self.node, done.done, 30.0)
+        if done.result().status == 4:  # succeeded: the last feedback, the end's, may come later
+            spin_until(self.node, lambda: feedback and feedback[-1].remaining_steps == 0, 10.0)
         return feedback, done.result().status, done.result().result.result
 
 

@@ -88,6 +88,7 @@ class SysidRun(Node):
             else WheelCommand.EFFORT
         self.limits = sysid.SafetyLimits(options.max_distance, options.max_speed)
         self.commands = self.create_publisher(WheelCommand, 'wheel_commands', 10)
+        self._matched = 0  # readers matched to wheel_commands before the recorder started
         self.odom: Odometry | None = None
         self.create_subscription(Odometry, 'odom', self._on_odom, 10)
         self.reset_client = self.create_client(Reset, 'reset')
@@ -152,17 +153,27 @@ class SysidRun(Node):
         finally:
             recorder.send_signal(signal.SIGINT)
             recorder.wait(30)
+            self.spin_until(lambda: self.commands.get_subscription_count() <= self._matched,
+                            DISCOVERY_TIMEOUT, 'the recorder to leave wheel_commands')
         return reason
 
     def start_recorder(self, test: sysid.Experiment) -> subprocess.Popen[bytes]:
-        """Start the recorder on the robot's topics and wait until it subscribed."""
+        """
+        Start the recorder on the robot's topics and wait until it subscribed.
+
+        Subscribed in the graph is not yet matched: a fast-mode test lasts a fraction of a
+        second, so this also waits until its wheel_commands reader has matched this node's
+        writer (the other topics' writers match it in the same discovery exchange).
+        """
         topics = [self.resolve_topic_name(t) for t in RECORDED]
         present = [t for t in topics if self.count_publishers(t)]
         before = {t: self.count_subscribers(t) for t in present}
+        self._matched = self.commands.get_subscription_count()
         args = [recorder_executable(), '-o', self.bag_path(test), *topics]
         args += ['--use-sim-time'] if self.options.use_sim_time else []
         recorder = subprocess.Popen(args, stdout=subprocess.DEVNULL)
-        self.spin_until(lambda: all(self.count_subscribers(t) > n for t, n in before.items()),
+        self.spin_until(lambda: all(self.count_subscribers(t) > n for t, n in before.items())
+                        and self.commands.get_subscription_count() > self._matched,
                         DISCOVERY_TIMEOUT, f'the recorder to subscribe to {", ".join(present)}')
         return recorder
 
