@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 import os
 
+from action_msgs.msg import GoalStatus
 from geometry_msgs.msg import Point, Pose, Quaternion, Twist, Vector3
 from harness import call, Latest, ROBOTS, spin_until
 from mr_dynamics.nodes import sim_api
@@ -68,10 +69,12 @@ class Api:
         if cancel_after_feedback:
             spin_until(self.node, lambda: feedback)
             handle.cancel_goal_async()
+        else:  # rclpy's client drops feedback taken after the result: ask for it only then
+            spin_until(self.node, lambda: (feedback and feedback[-1].remaining_steps == 0)
+                       or handle.status in (GoalStatus.STATUS_ABORTED,
+                                            GoalStatus.STATUS_CANCELED), 30.0)
         done = handle.get_result_async()
         spin_until(self.node, done.done, 30.0)
-        if done.result().status == 4:  # succeeded: the last feedback, the end's, may come later
-            spin_until(self.node, lambda: feedback and feedback[-1].remaining_steps == 0, 10.0)
         return feedback, done.result().status, done.result().result.result
 
 
