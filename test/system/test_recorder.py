@@ -77,6 +77,9 @@ def test_simulator_bag_opens_with_two_readers_and_matches_its_metadata(launch, t
     wait_subscribed(recorder, DEFAULT_TOPICS + ('/described',))
     late = test_node.create_publisher(String, '/appears_later', 10)  # after the recorder
     wait_subscribed(recorder, ('/appears_later',))
+    # Subscribed on the recorder's side is not yet matched on this one's (a loaded machine).
+    spin_until(test_node, lambda: latched.get_subscription_count() and
+               late.get_subscription_count(), 15.0)
     for _ in range(5):
         late.publish(String(data='late'))
         spin_for(test_node, 0.1)
