@@ -52,9 +52,10 @@ def test_a_robot_in_the_fleet_follows_the_same_doubles_as_alone(test_node, launc
     spin_until(test_node, lambda: all(p.get_subscription_count() for p in commands.values()),
                timeout=20.0)
     for torques, count in (((0.4, 0.25), 300), ((-0.1, 0.3), 401)):
-        for publisher in commands.values():
-            publisher.publish(WheelCommand(mode=WheelCommand.EFFORT, values=list(torques)))
-        spin_for(test_node, 2.0)  # delivered (matched, reliable), even on a loaded machine
+        for _ in range(10):  # sent again and again: holding it twice at one sim time is a no-op
+            for publisher in commands.values():
+                publisher.publish(WheelCommand(mode=WheelCommand.EFFORT, values=list(torques)))
+            spin_for(test_node, 0.2)
         for client in steps.values():
             assert call(test_node, client, Step.Request(steps=count)).success
     end_ns = 701 * 1_000_000
