@@ -30,12 +30,20 @@ def ros_parameters(path: str | os.PathLike[str]) -> dict[str, Any]:
             document = yaml.safe_load(stream)
     except (OSError, yaml.YAMLError) as err:
         raise ConfigError(f'{path}: cannot read parameters: {err}'.replace('\n', ' ')) from None
+    values = document_parameters(document)
+    if values is None:
+        raise ConfigError(f'{path}: no "<node or /**>: ros__parameters:" mapping found')
+    return dict(values)
+
+
+def document_parameters(document: Any) -> Mapping[str, Any] | None:
+    """Return the first ``ros__parameters`` mapping of a parsed params document, or None."""
     if isinstance(document, Mapping):
         for section in document.values():
-            if isinstance(section, Mapping) and isinstance(section.get('ros__parameters'),
-                                                           Mapping):
-                return dict(section['ros__parameters'])
-    raise ConfigError(f'{path}: no "<node or /**>: ros__parameters:" mapping found')
+            values = section.get('ros__parameters') if isinstance(section, Mapping) else None
+            if isinstance(values, Mapping):
+                return values
+    return None
 
 
 def model_from_parameters(values: Mapping[str, Any], source: str = 'parameters'

@@ -161,7 +161,7 @@ def read_robot(uri: str = '', text: str = '') -> Robot:
     except yaml.YAMLError as err:
         raise SpawnError('parse', f'{source}: not valid YAML: {err}'.replace('\n', ' ')) \
             from None
-    values = _ros_parameters(document)
+    values = config.document_parameters(document)
     if values is None or not isinstance(values.get('model'), Mapping):
         raise SpawnError('format', f'{source}: not a robot YAML file (needs "/**: '
                                    'ros__parameters: model: {kind: ...}", as in '
@@ -188,16 +188,6 @@ def _robot_path(uri: str) -> str:
         raise SpawnError('format', f'uri = {uri!r}: not a robot YAML file (.yaml or .yml; the '
                                    f'spawn format is {SPAWN_FORMAT})')
     return path
-
-
-def _ros_parameters(document: Any) -> Mapping[str, Any] | None:
-    """Return the first ``ros__parameters`` mapping of a parsed params document, or None."""
-    if isinstance(document, Mapping):
-        for section in document.values():
-            values = section.get('ros__parameters') if isinstance(section, Mapping) else None
-            if isinstance(values, Mapping):
-                return values
-    return None
 
 
 def grid(count: int, robot: str, spacing: float = 1.0, prefix: str = 'robot'
