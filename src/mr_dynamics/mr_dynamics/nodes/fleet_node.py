@@ -414,7 +414,7 @@ class FleetNode(SimulatorNode):
         step, t = self.fleet.step_count, self.fleet.time_ns
         clock = self._clock_due(step, force)
         if clock:
-            self._pub_clock.publish(self._clock_cdr.encode(t))
+            self._emit([(self._pub_clock, self._clock_cdr.encode(t))])
         for phase in range(len(self.phases)) if force else (step % self.publish_every,):
             if self.phases[phase]:
                 self._publish_phase(phase, t)
@@ -460,8 +460,7 @@ class FleetNode(SimulatorNode):
                 published.append((pub['robot_state'], robot['state'].encode(snapshot.take(sim))))
         if poses:
             published.append((self._pub_tf, self._tf_cdr[phase].encode(t, poses)))
-        for publisher, data in published:
-            publisher.publish(data)
+        self._emit(published)
         if view is not None and view.watched:
             self._log_messages(published, t)
 

@@ -40,6 +40,7 @@ from ..node_params import SimulatorParams
 from ..ros import cdr, conversions as conv
 from ..ros.foxglove_view import FoxgloveServerError, FoxgloveView, PathTrail, ROBOT_CHANNELS, \
     SHARED_CHANNELS
+from ..ros.offloop import OffloopPublisher
 from ..ros.params import model_from_node, node_parameters
 from ..ros.runner import run
 from ..sensors import SensorSpec
@@ -128,6 +129,10 @@ class SimulatorNode(Node):
         # made them (None outside a slice: messages go out at once).
         self._held: list[tuple[Any, bytes]] | None = None
         self._bursts = 0
+        # With a SCHED_FIFO loop, real-time steps' messages go out from a publishing thread
+        # without the interpreter lock: a send waiting on a consumer never delays a step.
+        self._offloop: OffloopPublisher | None = None
+        self._offloop_on = False
         self._rtf_window = (time.perf_counter(), 0)
         self._measured_rtf = 0.0
         self._thread = threading.Thread(target=self._run, name='sim_loop', daemon=True)
@@ -578,6 +583,8 @@ class SimulatorNode(Node):
         for thread in (self._thread, self._service_thread):
             if thread.is_alive():
                 thread.join(timeout=2.0)
+        if self._offloop is not None:
+            self._offloop.close()
         if self.view is not None:
             self.view.close()
         self._service_executor.shutdown()
@@ -751,6 +758,8 @@ class SimulatorNode(Node):
             if self.paused and self.publish_clock:
                 self._send([(self._pub_clock, self._clock_cdr.encode(self.sim.time_ns))])
         self._wake.set()
+        if paused:
+            self._drain_offloop()  # the last steps' messages are out before the reply
 
     def _on_step(self, request: Step.Request, response: Step.Response) -> Step.Response:
         done, refused, fault = self.run_steps(request.steps)
@@ -829,14 +838,25 @@ class SimulatorNode(Node):
         return True
 
     def _raise_priority(self) -> None:
-        """Run this (the loop) thread under SCHED_FIFO if asked, for prompt wake-ups."""
+        """
+        Run this (the loop) thread under SCHED_FIFO if asked, for prompt wake-ups.
+
+        Such a loop preempts every other thread of its core, also a consumer's thread holding
+        a lock a send needs; so its real-time steps' messages are published off the loop (the
+        publishing thread is started first, under normal scheduling). Measured: without
+        SCHED_FIFO the publishing thread gains nothing (README, benchmarks).
+        """
         priority = self.params.loop_priority
         if priority <= 0:
             return
+        publisher = OffloopPublisher(self.get_logger().error)
         try:
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
         except (OSError, AttributeError) as err:
+            publisher.close()
             self.get_logger().warn(f'loop_priority = {priority}: not applied ({err})')
+            return
+        self._offloop = publisher
 
     def _run(self) -> None:
         self._raise_priority()
@@ -893,19 +913,29 @@ class SimulatorNode(Node):
                     break
 
     def _run_realtime(self) -> None:
-        """Step on absolute wall deadlines t0 + k·dt/rtf (no drift) until paused or stopped."""
+        """
+        Step on absolute wall deadlines t0 + k·dt/rtf (no drift) until paused or stopped.
+
+        The steps' messages are published by the off-loop publisher meanwhile; all of them are
+        out before this returns.
+        """
         pacer = pacing.RealtimePacer(self.sim.dt / self.rtf, time.perf_counter())
-        while not (self._stop.is_set() or self.paused or self.sim.fault):
-            deadline = pacer.next_deadline()
-            with self._lock:
-                if self.paused:
-                    break
-                self._advance()
-            overruns = pacer.overruns
-            pause = pacer.sleep_after(deadline, time.perf_counter())
-            self._counters['step_overruns'] += pacer.overruns - overruns
-            if pause > 0.0:
-                time.sleep(pause)
+        self._offloop_on = self._offloop is not None
+        try:
+            while not (self._stop.is_set() or self.paused or self.sim.fault):
+                deadline = pacer.next_deadline()
+                with self._lock:
+                    if self.paused:
+                        break
+                    self._advance()
+                overruns = pacer.overruns
+                pause = pacer.sleep_after(deadline, time.perf_counter())
+                self._counters['step_overruns'] += pacer.overruns - overruns
+                if pause > 0.0:
+                    time.sleep(pause)
+        finally:
+            self._offloop_on = False
+            self._drain_offloop()
 
     # --- outputs --------------------------------------------------------------------------
     def _publish_outputs(self, force: bool = False) -> None:
@@ -946,13 +976,25 @@ class SimulatorNode(Node):
         """
         held = self._held
         if held is None:
-            for publisher, data in messages:
-                publisher.publish(data)
+            self._emit(messages)
             return
         held += messages
         self._bursts += publish_step
         if release or self._bursts >= FAST_BURST:
             self._release_held()
+
+    def _emit(self, messages: list[tuple[Any, bytes]]) -> None:
+        """Publish ``(publisher, CDR bytes)`` pairs in order: off the loop in real time."""
+        if self._offloop_on and self._offloop is not None:
+            self._offloop.submit(messages)
+            return
+        for publisher, data in messages:
+            publisher.publish(data)
+
+    def _drain_offloop(self) -> None:
+        """Wait until the messages handed to the publishing thread are out (if it runs)."""
+        if self._offloop is not None:
+            self._offloop.drain()
 
     def _release_held(self) -> None:
         """Publish the held messages back to back, in order (holding goes on, with none)."""
@@ -1103,12 +1145,13 @@ class SimulatorNode(Node):
             DiagnosticStatus.WARN if self._counters['rejected_commands'] else DiagnosticStatus.OK)
         status.message = fault or graph or ('paused' if self.paused else 'running')
         values = {'real_time_factor': f'{self._measured_rtf:.4f}',
-                  'sim_time': f'{self.sim.time_ns / 1e9:.3f}', **{
+                  'sim_time': f'{self.sim.time_ns / 1e9:.3f}',
+                  'outputs_dropped': str(self._offloop.dropped if self._offloop else 0), **{
                       k: str(v) for k, v in self._counters.items()}}
         status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         array = DiagnosticArray(status=[status])
         array.header.stamp = conv.stamp(self.sim.time_ns)
-        self._pub_diag.publish(array)
+        self._emit([(self._pub_diag, serialize_message(array))])
 
 
 def _twist_problem(data: bytes, kind: Any) -> str:
