@@ -9,7 +9,9 @@ process subscribes (raw bytes, no decoding, best effort: a reader that falls beh
 hold the simulator's reliable writers back) to every robot's odom and joint_states, so they
 are really sent; this process drives every robot by cmd_vel (0.3 m/s, 0.2 rad/s, re-sent each
 second; cmd_vel_timeout 2 s) and reads the simulator's diagnostics. Figures: in real time, the
-real-time factor reached, step overruns and the simulator process's CPU (% of one core); in
+real-time factor reached, step overruns, the steps whose outputs the off-loop publisher dropped
+(``loop_priority`` > 0: a step's messages wait at most a second of steps) and the simulator
+process's CPU (% of one core); in
 fast mode, the speed (sim seconds per wall second). Each N runs twice: with the listener, and
 without it (TF only). The simulator is pinned to one core and the listener and this driver
 to the others (``os.sched_setaffinity``), so that "within one core" is what is measured: the
@@ -129,19 +131,19 @@ def run_once(node, count: int, mode: str, duration: float, warmup: float,
                 last_sent[0] = time.monotonic()
             rclpy.spin_once(node, timeout_sec=0.01)
 
-    def snapshot() -> tuple[float, int, int]:
+    def snapshot() -> tuple[float, int, int, int]:
         marker = counters.get('sim_time')
         while counters.get('sim_time') == marker:
             spin_for(0.01)
         return (float(counters['sim_time']), int(counters['step_overruns']),
-                int(counters['steps']))
+                int(counters['steps']), int(counters['outputs_dropped']))
 
     try:
         spin_for(warmup + 0.02 * count ** 0.5)
-        sim0, over0, steps0 = snapshot()
+        sim0, over0, steps0, dropped0 = snapshot()
         cpu0, wall0 = proc_usage(procs[0].pid)[0], time.monotonic()
         spin_for(duration)
-        sim1, over1, steps1 = snapshot()
+        sim1, over1, steps1, dropped1 = snapshot()
         cpu1, wall1 = proc_usage(procs[0].pid)[0], time.monotonic()
     finally:
         for sub in subs:
@@ -158,6 +160,7 @@ def run_once(node, count: int, mode: str, duration: float, warmup: float,
                 proc.wait()
     return {'rtf': (sim1 - sim0) / (wall1 - wall0),
             'overrun_pct': 100.0 * (over1 - over0) / max(steps1 - steps0, 1),
+            'dropped_pct': 100.0 * (dropped1 - dropped0) / max(steps1 - steps0, 1),
             'cpu_pct': 100.0 * (cpu1 - cpu0) / (wall1 - wall0),
             'received_pct': received_share(procs, count, (sim1 - sim0) / (wall1 - wall0))}
 
@@ -190,9 +193,9 @@ def main() -> None:
           f'{sorted(SIMULATOR_CORES)}, listener and driver to {sorted(OTHER_CORES)}; '
           f'loop_priority {args.loop_priority}')
     print('| robots | odom + joint_states subscribed | real-time factor (realtime) | step '
-          'overruns | CPU (% of one core) | listener took (realtime) | fast mode (x real time) '
-          '| load |')
-    print('|---|---|---|---|---|---|---|---|')
+          'overruns | steps\' outputs dropped | CPU (% of one core) | listener took (realtime) '
+          '| fast mode (x real time) | load |')
+    print('|---|---|---|---|---|---|---|---|---|')
     with tempfile.TemporaryDirectory() as directory:
         for count in (int(n) for n in args.sizes.split(',')):
             for listen in (True, False):
@@ -204,7 +207,8 @@ def main() -> None:
                 med = {k: statistics.median(r[k] for r in real) for k in real[0]}
                 speed = statistics.median(r['rtf'] for r in fast)
                 print(f'| {count} | {"yes" if listen else "no (TF only)"} | {med["rtf"]:.4f} | '
-                      f'{med["overrun_pct"]:.2f} % | {med["cpu_pct"]:.1f} % | '
+                      f'{med["overrun_pct"]:.2f} % | {med["dropped_pct"]:.2f} % | '
+                      f'{med["cpu_pct"]:.1f} % | '
                       f'{med["received_pct"]:.1f} % | {speed:.2f} | '
                       f'{os.getloadavg()[0]:.1f} |', flush=True)
     node.destroy_node()

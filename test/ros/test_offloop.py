@@ -54,7 +54,7 @@ def test_batches_go_out_in_order_byte_for_byte_and_a_destroyed_publisher_is_skip
     gone = node.create_publisher(String, '/gone', DEEP)
     ros.spin_until(lambda: first.get_subscription_count() and second.get_subscription_count())
     errors: list[str] = []
-    offloop = OffloopPublisher(errors.append)
+    offloop = OffloopPublisher(errors.append, max_batches=1000)
     try:
         batches = [[(first, text(f'a{k}')), (second, text(f'b{k}'))] for k in range(200)]
         late = [(gone, text('never')), (first, text('after the gone one'))]
@@ -67,7 +67,31 @@ def test_batches_go_out_in_order_byte_for_byte_and_a_destroyed_publisher_is_skip
         ros.spin_until(lambda: len(received['/first']) == 201 and len(received['/second']) == 200)
         assert received['/first'] == expected_first
         assert received['/second'] == [text(f'b{k}') for k in range(200)]
-        assert errors == [] and offloop.dropped == 0
+        assert errors == [] and offloop.dropped == 0 and offloop.sent == 401 and offloop.idle
+    finally:
+        offloop.close()
+
+
+def test_a_full_queue_drops_the_oldest_and_a_bad_message_is_reported_not_fatal(in_process):
+    ros = in_process()
+    received: list[bytes] = []
+    ros.client.create_subscription(String, '/burst', received.append, DEEP, raw=True)
+    burst = ros.client.create_publisher(String, '/burst', DEEP)
+    ros.spin_until(burst.get_subscription_count)
+    errors: list[str] = []
+    offloop = OffloopPublisher(errors.append, max_batches=2)
+    try:
+        sent = [text(f'm{k}') for k in range(300)]
+        for data in sent:
+            offloop.submit([(burst, data)])
+        assert offloop.drain()
+        ros.spin_until(lambda: received and received[-1] == sent[-1])  # the newest is kept
+        assert [sent.index(data) for data in received] == sorted(map(sent.index, received))
+        assert len(received) + offloop.dropped == len(sent) and offloop.sent == len(received)
+        offloop.submit([(burst, 'text, not CDR bytes'), (burst, text('after the bad one'))])
+        assert offloop.drain()
+        ros.spin_until(lambda: received[-1] == text('after the bad one'))
+        assert len(errors) == 1 and '/burst' in errors[0] and 'TypeError' in errors[0]
     finally:
         offloop.close()
 
@@ -82,9 +106,11 @@ def test_fifo_realtime_loop_publishes_off_loop_in_order_and_all_before_pause_ret
         Odometry, '/rt/odom', lambda m: odom.append(conv.time_to_ns(m.header.stamp)), DEEP)
     node = ros.add(SimulatorNode(context=ros.context))
     ros.spin_until(lambda: len(odom) > 50)
-    assert 'mr_publish' in {thread.name for thread in threading.enumerate()}
+    publishing = node.offloop_publisher
+    assert publishing is not None and publishing.sent >= len(odom)  # all of them through it
     pause = ros.client.create_client(SetBool, '/rt/pause')
     assert ros.call(pause, SetBool.Request(data=True)).message == 'paused'
+    assert publishing.idle  # every message of the steps taken was out before the reply
     paused_ns = node.sim.time_ns
     ros.spin_until(lambda: odom[-1] == paused_ns - paused_ns % PERIOD_NS)
     assert set(np.diff(odom)) == {PERIOD_NS}  # every publish step's, in order, none lost

@@ -413,17 +413,17 @@ class FleetNode(SimulatorNode):
         """
         step, t = self.fleet.step_count, self.fleet.time_ns
         clock = self._clock_due(step, force)
-        if clock:
-            self._emit([(self._pub_clock, self._clock_cdr.encode(t))])
+        messages = [(self._pub_clock, self._clock_cdr.encode(t))] if clock else []
         for phase in range(len(self.phases)) if force else (step % self.publish_every,):
             if self.phases[phase]:
-                self._publish_phase(phase, t)
+                messages += self._phase_messages(phase, t)
+        self._emit(messages)  # one batch per step
         if clock and self.view is not None and self.view.watched:
             self.view.broadcast_time(t)
 
-    def _publish_phase(self, phase: int, t: int) -> None:
+    def _phase_messages(self, phase: int, t: int) -> list[tuple[Any, bytes]]:
         """
-        Publish the outputs of the robots of ``phase`` at sim time ``t`` [ns]; one /tf.
+        Return the outputs of the robots of ``phase`` at sim time ``t`` [ns]; one /tf.
 
         The view gets the same bytes while a client watches, and each robot's trail pose when
         due (kept without clients, for the next one).
@@ -460,9 +460,9 @@ class FleetNode(SimulatorNode):
                 published.append((pub['robot_state'], robot['state'].encode(snapshot.take(sim))))
         if poses:
             published.append((self._pub_tf, self._tf_cdr[phase].encode(t, poses)))
-        self._emit(published)
         if view is not None and view.watched:
             self._log_messages(published, t)
+        return published
 
     def _listeners(self, phase: int) -> list[dict[str, bool]]:
         """

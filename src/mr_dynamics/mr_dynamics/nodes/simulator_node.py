@@ -40,7 +40,7 @@ from ..node_params import SimulatorParams
 from ..ros import cdr, conversions as conv
 from ..ros.foxglove_view import FoxgloveServerError, FoxgloveView, PathTrail, ROBOT_CHANNELS, \
     SHARED_CHANNELS
-from ..ros.offloop import OffloopPublisher
+from ..ros.offloop import MAX_QUEUED_BATCHES, OffloopPublisher
 from ..ros.params import model_from_node, node_parameters
 from ..ros.runner import run
 from ..sensors import SensorSpec
@@ -133,6 +133,7 @@ class SimulatorNode(Node):
         # without the interpreter lock: a send waiting on a consumer never delays a step.
         self._offloop: OffloopPublisher | None = None
         self._offloop_on = False
+        self._dropped_reported = 0
         self._rtf_window = (time.perf_counter(), 0)
         self._measured_rtf = 0.0
         self._thread = threading.Thread(target=self._run, name='sim_loop', daemon=True)
@@ -632,8 +633,8 @@ class SimulatorNode(Node):
         lockstep simulator it reproduces the run bit for bit.
         """
         if self._listened(self._pub_applied):
-            self._pub_applied.publish(self._applied_cdr.encode(self.sim.time_ns,
-                                                               self.sim.command.tolist()))
+            self._emit([(self._pub_applied, self._applied_cdr.encode(
+                self.sim.time_ns, self.sim.command.tolist()))])
 
     def _input_mode(self) -> int:
         return WheelCommand.VOLTAGE if self.sim.model.actuator_kind == 'dc_motor' \
@@ -754,6 +755,8 @@ class SimulatorNode(Node):
         with self._lock:
             self._interrupt_steps = self._stepping
             self.paused = paused
+            if paused:
+                self._offloop_on = False  # the loop leaves real time before its next step
             self._rtf_window = (time.perf_counter(), self._counters['steps'])
             if self.paused and self.publish_clock:
                 self._send([(self._pub_clock, self._clock_cdr.encode(self.sim.time_ns))])
@@ -984,17 +987,30 @@ class SimulatorNode(Node):
             self._release_held()
 
     def _emit(self, messages: list[tuple[Any, bytes]]) -> None:
-        """Publish ``(publisher, CDR bytes)`` pairs in order: off the loop in real time."""
-        if self._offloop_on and self._offloop is not None:
-            self._offloop.submit(messages)
-            return
+        """
+        Publish ``(publisher, CDR bytes)`` pairs in order: off the loop in real time.
+
+        Out of real time they go out at once, after whatever the publishing thread still holds,
+        so that no message overtakes an earlier one.
+        """
+        if self._offloop is not None:
+            if self._offloop_on:
+                self._offloop.submit(messages)
+                return
+            self._drain_offloop()
         for publisher, data in messages:
             publisher.publish(data)
 
+    @property
+    def offloop_publisher(self) -> OffloopPublisher | None:
+        """Return the thread publishing real-time steps' messages (``loop_priority`` > 0)."""
+        return self._offloop
+
     def _drain_offloop(self) -> None:
         """Wait until the messages handed to the publishing thread are out (if it runs)."""
-        if self._offloop is not None:
-            self._offloop.drain()
+        if self._offloop is not None and not self._offloop.drain():
+            self._warn_throttled('the publishing thread = still sending after 5 s (a consumer '
+                                 'holding the sends back?); going on')
 
     def _release_held(self) -> None:
         """Publish the held messages back to back, in order (holding goes on, with none)."""
@@ -1128,6 +1144,18 @@ class SimulatorNode(Node):
         self._graph_problem = problem
         return problem
 
+    def _report_dropped_outputs(self) -> int:
+        """Warn of the steps' outputs the off-loop publisher dropped since the last call."""
+        total = self._offloop.dropped if self._offloop is not None else 0
+        new = total - self._dropped_reported
+        if new:
+            self.get_logger().warn(
+                f'the outputs of {new} steps were dropped: the publishing thread fell more than '
+                f'{MAX_QUEUED_BATCHES} steps behind (a consumer holding the sends back, or more '
+                'messages than one thread sends in real time)')
+        self._dropped_reported = total
+        return new
+
     def _publish_diagnostics(self) -> None:
         if self.view is not None:
             self._watch_cmd_vel()
@@ -1138,15 +1166,17 @@ class SimulatorNode(Node):
             self._rtf_window = (now, self._counters['steps'])
             fault = self.sim.fault
         graph = self._check_graph()
+        dropped = self._report_dropped_outputs()
         self._measured_rtf = steps * self.sim.dt / max(now - t0, 1e-9)
         status = DiagnosticStatus(name=f'{self.get_fully_qualified_name()}: simulation',
                                   hardware_id=self.robot_kind)
         status.level = DiagnosticStatus.ERROR if fault or graph else (
-            DiagnosticStatus.WARN if self._counters['rejected_commands'] else DiagnosticStatus.OK)
+            DiagnosticStatus.WARN if self._counters['rejected_commands'] or dropped
+            else DiagnosticStatus.OK)
         status.message = fault or graph or ('paused' if self.paused else 'running')
         values = {'real_time_factor': f'{self._measured_rtf:.4f}',
                   'sim_time': f'{self.sim.time_ns / 1e9:.3f}',
-                  'outputs_dropped': str(self._offloop.dropped if self._offloop else 0), **{
+                  'outputs_dropped': str(self._dropped_reported), **{
                       k: str(v) for k, v in self._counters.items()}}
         status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         array = DiagnosticArray(status=[status])

@@ -21,8 +21,11 @@ from typing import Any, Callable, Sequence
 
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
-MAX_QUEUED_BATCHES = 1000
-"""Batches (a step's messages each) held at most; beyond, the oldest is dropped [steps]."""
+from ..throttle import Throttle
+
+MAX_QUEUED_BATCHES = 100
+"""Batches (one step's messages each) held at most; beyond, the oldest is dropped: a real-time
+step's messages wait at most 100 steps (0.1 s at 1 kHz), older ones are stale to a consumer."""
 
 
 class _SerializedMessage(ctypes.Structure):
@@ -33,21 +36,40 @@ class _SerializedMessage(ctypes.Structure):
                 ('allocator', ctypes.c_void_p * 5)]  # rcutils_allocator_t, unused by publish
 
 
-def _loaded_librcl() -> ctypes.CDLL:
-    """Return the librcl this process already runs (rclpy's), found in /proc/self/maps."""
+class _ErrorString(ctypes.Structure):
+    """``rcutils_error_string_t``: the text of the calling thread's last rcl error."""
+
+    _fields_ = [('text', ctypes.c_char * 1024)]
+
+
+def _loaded_library(name: str) -> ctypes.CDLL:
+    """Return the library ``name`` (e.g. 'librcl') this process already runs (rclpy's)."""
     with open('/proc/self/maps', encoding='utf-8') as maps:
         for line in maps:
             path = line.split()[-1]
-            if path.rsplit('/', 1)[-1].startswith('librcl.so'):
+            if path.rsplit('/', 1)[-1].startswith(f'{name}.so'):
                 return ctypes.CDLL(path)
-    raise RuntimeError('librcl is not loaded in this process (is rclpy imported?)')
+    raise RuntimeError(f'{name} is not loaded in this process (is rclpy imported?)')
 
 
-def _rcl_publish_serialized() -> Callable[..., int]:
-    function = _loaded_librcl().rcl_publish_serialized_message
-    function.argtypes = [ctypes.c_void_p, ctypes.POINTER(_SerializedMessage), ctypes.c_void_p]
-    function.restype = ctypes.c_int
-    return function
+class _Rcl:
+    """The three C functions a send needs: publish, and read and clear the error state."""
+
+    def __init__(self) -> None:
+        rcl, rcutils = _loaded_library('librcl'), _loaded_library('librcutils')
+        self.publish = rcl.rcl_publish_serialized_message
+        self.publish.argtypes = [ctypes.c_void_p, ctypes.POINTER(_SerializedMessage),
+                                 ctypes.c_void_p]
+        self.publish.restype = ctypes.c_int
+        self._error = rcutils.rcutils_get_error_string
+        self._error.restype = _ErrorString
+        self._reset = rcutils.rcutils_reset_error
+
+    def take_error(self) -> str:
+        """Return this thread's rcl error text and clear it (rcl keeps one per thread)."""
+        text = self._error().text.decode(errors='replace')
+        self._reset()
+        return text
 
 
 class OffloopPublisher:
@@ -56,23 +78,33 @@ class OffloopPublisher:
 
     ``submit`` never waits on the middleware. Batches go out in the order submitted (one
     thread), each message through the publisher's own handle, which stays alive for the call
-    (a publisher destroyed meanwhile is skipped). ``drain`` waits until everything submitted
-    is out; ``dropped`` counts the batches dropped when more than ``MAX_QUEUED_BATCHES``
-    waited (a consumer blocking the sends for over a second of steps).
+    (a publisher destroyed meanwhile is skipped). ``idle``: nothing queued or being sent;
+    ``drain`` waits for that; ``sent`` counts the messages published, ``dropped`` the batches
+    dropped when more than ``max_batches`` waited (a consumer holding the sends back, or more
+    messages than the thread can send). A failed send is reported through ``on_error`` (at
+    most once a second per topic) and the thread goes on.
     """
 
     def __init__(self, on_error: Callable[[str], None],
                  max_batches: int = MAX_QUEUED_BATCHES) -> None:
-        self._publish = _rcl_publish_serialized()
+        self._rcl = _Rcl()
         self._on_error = on_error
+        self._throttle = Throttle()
         self._max = max_batches
         self._queue: collections.deque[Sequence[tuple[Any, bytes]]] = collections.deque()
         self._ready = threading.Condition()
         self._sending = False
         self._closed = False
+        self.sent = 0
         self.dropped = 0
         self._thread = threading.Thread(target=self._serve, name='mr_publish', daemon=True)
         self._thread.start()
+
+    @property
+    def idle(self) -> bool:
+        """Whether every batch submitted so far is published (nothing queued or in a send)."""
+        with self._ready:
+            return not (self._queue or self._sending)
 
     def submit(self, batch: Sequence[tuple[Any, bytes]]) -> None:
         """Queue one batch of ``(rclpy publisher, CDR bytes)`` for publishing, in order."""
@@ -108,15 +140,34 @@ class OffloopPublisher:
                 batch = self._queue.popleft()
                 self._sending = True
             for publisher, data in batch:
-                self._send(publisher, data)
+                try:
+                    self._send(publisher, data)
+                except Exception as error:  # one bad message must not end every later send
+                    self._report(f'publishing on {_topic(publisher)} = {type(error).__name__}: '
+                                 f'{error}')
 
     def _send(self, publisher: Any, data: bytes) -> None:
         message = _SerializedMessage(data, len(data), len(data))
         handle = publisher.handle
         try:
             with handle:
-                code = self._publish(handle.pointer, ctypes.byref(message), None)
+                code = self._rcl.publish(handle.pointer, ctypes.byref(message), None)
         except _rclpy.InvalidHandle:  # destroyed after the batch was queued (robot deleted)
             return
         if code:
-            self._on_error(f'publishing on {publisher.topic_name} failed (rcl error {code})')
+            self._report(f'publishing on {_topic(publisher)} = rcl error {code}: '
+                         f'{self._rcl.take_error()}')
+            return
+        self.sent += 1
+
+    def _report(self, message: str) -> None:
+        if self._throttle.allow(message):
+            self._on_error(message)
+
+
+def _topic(publisher: Any) -> str:
+    """Return the publisher's topic name, or a placeholder once it is destroyed."""
+    try:
+        return str(publisher.topic_name)
+    except Exception:  # rclpy raises InvalidHandle (or another error) for a destroyed one
+        return '(a destroyed publisher)'
