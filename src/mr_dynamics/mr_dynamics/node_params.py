@@ -186,8 +186,9 @@ class SimulatorParams(RobotNodeParams):
     hardware_joint_states_topic: str = text('/robot_joint_states', 'JointStateTopicSystem '
                                             'state topic (sensor-data QoS); empty: off')
     loop_priority: int = integer(0, '', 'SCHED_FIFO priority of the realtime loop thread '
-                                 '(needs CAP_SYS_NICE); its messages are then published by a '
-                                 'thread of their own; 0: normal scheduling', ge=0, le=99)
+                                 "(needs CAP_SYS_NICE); its steps' messages are then "
+                                 'published by a thread of their own; 0: normal scheduling',
+                                 ge=0, le=99)
     fleet_file: str = text('', 'a fleet file (robots: name, robot file, initial_pose): simulate '
                            'every robot of it in this process, each in its own namespace')
     cmd_vel_bridge: bool = flag(False, 'host the cmd_vel bridge in this process (node '
