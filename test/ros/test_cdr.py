@@ -371,3 +371,15 @@ def test_the_twist_decoder_reads_big_endian_and_refuses_short_or_foreign_data():
         cdr.TwistDecoder(False).decode(b'\x00\x03' + data[2:])
     with pytest.raises(ValueError, match='encapsulation missing'):
         cdr.TwistDecoder(True).decode(b'')
+
+
+def test_clock_time_is_read_from_rclpys_and_our_bytes_in_either_byte_order():
+    for time_ns in (0, 1, 999_999_999, 1_000_000_000, 1_797_339_978_390_793_317):
+        message = Clock()
+        message.clock.sec, message.clock.nanosec = divmod(time_ns, 10**9)
+        assert cdr.clock_time_ns(serialize_message(message)) == time_ns
+        assert cdr.clock_time_ns(cdr.ClockEncoder().encode(time_ns)) == time_ns
+    assert cdr.clock_time_ns(b'\x00\x00\x00\x00' + struct.pack('>iI', 7, 5)) == 7_000_000_005
+    for bad in (b'', b'\x00\x01\x00\x00\x01', b'\x00\x03\x00\x00' + bytes(8)):
+        with pytest.raises(ValueError, match=f'^{len(bad)} bytes are not XCDR1 rosgraph'):
+            cdr.clock_time_ns(bad)

@@ -109,7 +109,8 @@ def test_simulator_bag_opens_with_two_readers_and_matches_its_metadata(launch, t
     # (A backlog queued at start-up is received, and stamped, up to tens of ms late.)
     lags = [t - (m.clock.sec * 10**9 + m.clock.nanosec)
             for _, t, m in bags.read_messages(bag, ['/clock'])]
-    assert 0 <= statistics.median(lags) < 5e6 and max(map(abs, lags)) < 0.5e9
+    assert min(lags) >= 0  # a /clock is never stamped before the time it carries
+    assert statistics.median(lags) < 5e6 and max(lags) < 0.5e9
     # The plots of this bag: every figure the run has data for, each a full-size image.
     written, skipped = plots.render(plots.load_run(bag), tmp_path / 'figures')
     assert sorted(p.name for p in written) == ['energy.png', 'path.png', 'wheels.png']

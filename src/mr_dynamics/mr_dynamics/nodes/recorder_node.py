@@ -9,7 +9,8 @@ graph every 0.1 s (a topic that appears later is picked up), subscribed with the
 publishers offer (reliable unless one is best effort, transient local when all are), and written
 as the publishers' serialised bytes, stamped with the receive time (sim time with
 ``--use-sim-time``: nothing is written before the first ``/clock``; what arrives earlier, such
-as latched topics, is held and written at the first clock time). SIGINT/SIGTERM closes the bag.
+as latched topics, is held and written at the first clock time; a ``/clock`` message itself is
+stamped no earlier than the time it carries). SIGINT/SIGTERM closes the bag.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from rclpy.parameter import Parameter
 from rclpy.utilities import remove_ros_args
 
 from .. import bags
-from ..ros import bag_qos
+from ..ros import bag_qos, cdr
 from ..ros.runner import run
 
 DISCOVERY_PERIOD = 0.1  # [s] of wall time between graph polls, as rosbag2's recorder
@@ -129,9 +130,13 @@ class RecorderNode(Node):
         self.get_logger().info(f'subscribed to {topic} ({msgtype})')
 
     def _writer_for(self, topic: str) -> Callable[[bytes], None]:
+        carries_time = self.options.use_sim_time and topic == '/clock'
+
         def write(data: bytes) -> None:
             self.received += 1
             now_ns = self.get_clock().now().nanoseconds
+            if carries_time:  # a /clock taken before the node's clock took it: its own time
+                now_ns = max(now_ns, _clock_ns(data))
             if now_ns == 0:  # sim time before the first /clock: held, written at its time
                 self._early.append((topic, data))
                 if len(self._early) > EARLY_LIMIT:
@@ -153,6 +158,14 @@ class RecorderNode(Node):
         counts = ', '.join(f'{t.name} {t.count}' for t in self.writer.topics.values())
         self.get_logger().info(f'closed {self.options.output}: {self.received} messages '
                                f'({counts or "none"})')
+
+
+def _clock_ns(data: bytes) -> int:
+    """Return the time [ns] a /clock message carries (0 if it is not a Clock)."""
+    try:
+        return cdr.clock_time_ns(data)
+    except ValueError:
+        return 0
 
 
 def main(args: list[str] | None = None) -> None:

@@ -417,6 +417,18 @@ def _error(err: Exception, problems: Iterable[str]) -> ValueError:
     return ValueError(next((p for p in problems if p), str(err)))
 
 
+_CLOCK = {b'\x00\x01': struct.Struct('<iI'), b'\x00\x00': struct.Struct('>iI')}
+
+
+def clock_time_ns(data: bytes) -> int:
+    """Return the time [ns] a rosgraph_msgs/Clock in CDR carries; ValueError if malformed."""
+    layout = _CLOCK.get(bytes(data[:2]))
+    if layout is None or len(data) < len(ENCAPSULATION) + layout.size:
+        raise ValueError(f'{len(data)} bytes are not XCDR1 rosgraph_msgs/Clock')
+    sec, nanosec = layout.unpack_from(data, len(ENCAPSULATION))
+    return sec * NS_PER_S + nanosec
+
+
 class TwistDecoder:
     """
     The six numbers of a geometry_msgs/Twist or TwistStamped in CDR, without a message object.
