@@ -106,7 +106,9 @@ def test_simulate_and_simulation_steps_give_the_same_doubles(kind):
 FUSED_VARIANTS = [
     ('diff_drive', {}), ('diff_drive', {'actuator': 'dc_motor', 'coulomb_friction': 0.02}),
     ('diff_drive', {'rolling_resistance': 0.02, 'torque': {'effort_limit': math.inf}}),
-    ('first_order', {'linear_gain': 1.3, 'angular_time_constant': 0.05}), ('unicycle', {})]
+    ('first_order', {'linear_gain': 1.3, 'angular_time_constant': 0.05}), ('unicycle', {}),
+    ('diff_drive_slip', {}), ('diff_drive_slip', {'torque': {'effort_limit': math.inf},
+                                                  'friction_coefficient': 0.3})]
 
 
 @pytest.mark.parametrize('kind, params', FUSED_VARIANTS)

@@ -36,7 +36,8 @@ import numpy as np
 from ._common import (ActuatedParams, wheel_inertia_field, wheel_radius_field,
                       wheel_separation_field)
 from .base import (BatchFunction, Body, differential_wheels, DifferentialWheels, FloatArray,
-                   libm_map, ListFunction, Model, register, RobotDescription, WheeledModel)
+                   fused_rk4, libm_map, ListFunction, ListStep, Model, register,
+                   RobotDescription, WheeledModel)
 from ..actuators import WheelTorque
 from ..friction import GRAVITY, libm_tanh
 from ..params import param
@@ -155,6 +156,43 @@ class DiffDriveSlip(DifferentialWheels, WheeledModel[DiffDriveSlipParams]):
                     (torque(u[0], spin_l) - beta * spin_l - r * fxl) / i0,
                     (torque(u[1], spin_r) - beta * spin_r - r * fxr) / i0, spin_l, spin_r]
         return derivative
+
+    def fused_stepper(self, method: str, wrap: bool) -> ListStep | None:
+        """
+        RK4 written out (no actuator states): :meth:`_dynamics`' arithmetic in each stage.
+
+        The tyre forces stay one call per wheel and stage (the same function); a torque that
+        does not depend on the wheel's rate (a torque source) is saturated once per step.
+        """
+        torque = self.actuator.wheel_torque_function()
+        if method != 'rk4' or torque is None:
+            return None
+        p = self.params
+        per_stage = self.actuator.torque_depends_on_speed
+        drive_l, drive_r = ('torque(u_l, sl{k})', 'torque(u_r, sr{k})') if per_stage else \
+            ('u_l', 'u_r')
+        stage = ['fxl, fyl, _, _ = tyre(vx{k} - a * w{k}, vy{k}, sl{k})',
+                 'fxr, fyr, _, _ = tyre(vx{k} + a * w{k}, vy{k}, sr{k})',
+                 'drag = rolling * tanh(vx{k} / smoothing)',
+                 'lateral = fyl + fyr',
+                 'wd{k} = (a * (fxr - fxl) - b * lateral) / inertia',
+                 'vxd{k} = (fxl + fxr - drag) / m + (vy{k} + b * w{k}) * w{k}',
+                 'vyd{k} = lateral / m - vx{k} * w{k} - b * wd{k}',
+                 'c{k}, s{k} = cos(yaw{k}), sin(yaw{k})',
+                 f'sld{{k}} = ({drive_l} - beta * sl{{k}} - r * fxl) / i0',
+                 f'srd{{k}} = ({drive_r} - beta * sr{{k}} - r * fxr) / i0']
+        return fused_rk4(
+            ('px', 'py', 'yaw', 'vx', 'vy', 'w', 'sl', 'sr', 'left', 'right'),
+            ('vx{k} * c{k} - vy{k} * s{k}', 'vx{k} * s{k} + vy{k} * c{k}', 'w{k}', 'vxd{k}',
+             'vyd{k}', 'wd{k}', 'sld{k}', 'srd{k}', 'sl{k}', 'sr{k}'), (2, 3, 4, 5, 6, 7), stage,
+            {'a': self.half_track, 'b': p.cog_offset, 'm': p.mass, 'r': p.wheel_radius,
+             'inertia': p.inertia, 'i0': self.total_wheel_inertia,
+             'beta': p.viscous_friction, 'rolling': self._rolling,
+             'smoothing': p.friction_smoothing, 'tyre': self._tyre, 'torque': torque,
+             'cos': math.cos, 'sin': math.sin, 'tanh': math.tanh},
+            self.wrapped_indices if wrap else (),
+            ['u_l, u_r = u[0], u[1]' if per_stage else
+             'u_l, u_r = torque(u[0], 0.0), torque(u[1], 0.0)'])
 
     @classmethod
     def batch_dynamics(cls, models: Sequence[Model[Any]]) -> BatchFunction:
