@@ -200,8 +200,10 @@ def test_fast_mode_runs_faster_than_real_time_with_a_wall_capped_clock(launch, t
     print(f'fast mode: {rate:.2f} sim s per wall s')
     assert rate > 1.5
     window = samples[len(samples) // 2:]
-    wall_gaps = np.diff([wall for wall, _ in window])
-    assert np.min(wall_gaps) >= 4_900_000  # at most 200 per wall second: 5 ms apart
+    # At most 200 per wall second, counted over the window: the receive times of single
+    # messages jitter (seen: two 4.898 ms apart under load), their rate does not.
+    wall_span = (window[-1][0] - window[0][0]) / 1e9
+    assert (len(window) - 1) / wall_span <= 200.0 * 1.01
     assert all(sim % 1_000_000 == 0 for _, sim in window)  # each on a 1 kHz clock tick
     assert np.all(np.diff([sim for _, sim in window]) > 0)
     # Pausing publishes the time it stops at; a requested step then ticks 1 ms (uncapped).
