@@ -202,9 +202,10 @@ def test_a_spawned_robot_follows_the_same_doubles_as_alone(test_node, launch, tm
     # The spawned robot is robot 1 of the fleet: it publishes at the steps k % 10 == 1
     # (Fleet.phase); 37 + 704 = 741 is one of them. The lone one publishes at every step.
     for torques, count in (((0.4, 0.25), 300), ((-0.1, 0.3), 404)):
-        for publisher in commands.values():
-            publisher.publish(WheelCommand(mode=WheelCommand.EFFORT, values=list(torques)))
-        spin_for(test_node, 0.5)
+        for _ in range(10):  # sent again and again: holding it twice at one sim time is a no-op
+            for publisher in commands.values():
+                publisher.publish(WheelCommand(mode=WheelCommand.EFFORT, values=list(torques)))
+            spin_for(test_node, 0.2)
         for api in (fleet_api, lone_api):
             assert api('step_simulation', steps=count).result.result == Result.RESULT_OK
     ends = {'sp': 741 * 1_000_000, 'lone': 704 * 1_000_000}
