@@ -203,6 +203,40 @@ def test_non_finite_state_faults_and_reset_recovers():
     assert sim.step() and not sim.fault
 
 
+def _diverging_first_order():
+    sim = make('first_order', params={'linear_time_constant': 1e-5}, command_timeout=10.0)
+    return sim, np.array([1.0, 0.0])
+
+
+def _too_fast_diff_drive():
+    return make(command_timeout=10.0, speed_limit=0.3), np.array([1.0, 1.0])
+
+
+def _fallen_one_wheel():
+    model = models.create('one_wheel')
+    sim = Simulation(model, ('wheel_joint', 'reaction_wheel_joint'), 1e-3, command_timeout=10.0)
+    x = sim.x.copy()
+    x[model.state_names.index('lean')] = math.radians(85.0)
+    sim.x = x
+    return sim, np.zeros(2)
+
+
+@pytest.mark.parametrize('faulting', [_diverging_first_order, _too_fast_diff_drive,
+                                      _fallen_one_wheel])
+def test_a_fault_stops_every_later_step_even_under_a_fresh_command(faulting):
+    sim, command = faulting()
+    sim.hold(command)
+    while sim.step():
+        assert sim.step_count < 3000, 'no fault'
+    count, state, fault = sim.step_count, sim.x.copy(), sim.fault
+    assert fault and not any(sim.step() for _ in range(10))  # the held command, still fresh
+    sim.hold(command * 0.5)  # nor does a new one restart a faulted simulation
+    assert not sim.step() and sim.fault == fault
+    assert sim.step_count == count and np.array_equal(sim.x, state)
+    sim.reset()
+    assert sim.step() and not sim.fault
+
+
 def test_teleport_resets_odometry_to_the_new_pose():
     sim = make(command_timeout=10.0)
     sim.hold(np.array([0.2, 0.2]))

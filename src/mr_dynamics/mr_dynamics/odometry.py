@@ -12,9 +12,12 @@ diff_drive_controller's ``integrateExact``. When the model slips, odometry drift
 from __future__ import annotations
 
 import math
+from math import cos, sin
 from typing import Any, Sequence
 
 from .models.base import FloatArray, Model, wrap_angle
+
+PI, TURN = math.pi, 2.0 * math.pi
 
 
 class EncoderOdometry:
@@ -23,13 +26,14 @@ class EncoderOdometry:
     def __init__(self, model: Model[Any], wheel_positions: FloatArray | Sequence[float],
                  pose: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
         self.model = model
+        self._increment = model.odometry_increment
         self.reset(wheel_positions, pose)
 
     def reset(self, wheel_positions: FloatArray | Sequence[float],
               pose: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
         """Restart from ``pose`` with the current encoder readings as reference."""
         self.x, self.y, self.yaw = (float(p) for p in pose)
-        self._last = [float(v) for v in wheel_positions]
+        self._last = tuple(map(float, wheel_positions))
         self._gyro_yaw = self.yaw  # the gyro reads the true heading at a reset
         self.twist: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
@@ -42,8 +46,9 @@ class EncoderOdometry:
         For a model whose encoders do not see yaw (``odometry_yaw_from_gyro``), the heading
         change is that of ``gyro_yaw`` [rad], an integrated gyro's reading.
         """
-        current = [float(v) for v in wheel_positions]
-        dx, dy, dyaw = self.model.odometry_increment(self._last, current)
+        current = wheel_positions if type(wheel_positions) is tuple else \
+            tuple(map(float, wheel_positions))  # kept as read: a tuple is not changed later
+        dx, dy, dyaw = self._increment(self._last, current)
         self._last = current
         if gyro_yaw is not None:
             dyaw = wrap_angle(gyro_yaw - self._gyro_yaw)
@@ -51,18 +56,18 @@ class EncoderOdometry:
         if dt > 0.0:
             self.twist = (dx / dt, dy / dt, dyaw / dt)
         yaw = self.yaw
-        if abs(dyaw) < 1e-9:  # second-order midpoint heading, exact in the limit
-            c, s = math.cos(yaw + 0.5 * dyaw), math.sin(yaw + 0.5 * dyaw)
+        if -1e-9 < dyaw < 1e-9:  # second-order midpoint heading, exact in the limit
+            c, s = cos(yaw + 0.5 * dyaw), sin(yaw + 0.5 * dyaw)
             self.x += dx * c - dy * s
             self.y += dx * s + dy * c
         else:  # constant body twist over the interval: an exact circular arc
-            sin_d, cos_d = math.sin(dyaw), math.cos(dyaw)
+            sin_d, cos_d = sin(dyaw), cos(dyaw)
             fx = (dx * sin_d + dy * (cos_d - 1.0)) / dyaw
             fy = (dx * (1.0 - cos_d) + dy * sin_d) / dyaw
-            c, s = math.cos(yaw), math.sin(yaw)
+            c, s = cos(yaw), sin(yaw)
             self.x += fx * c - fy * s
             self.y += fx * s + fy * c
-        self.yaw = wrap_angle(yaw + dyaw)
+        self.yaw = (yaw + dyaw + PI) % TURN - PI  # wrap_angle, inline
 
     def pose(self) -> tuple[float, float, float]:
         """(x [m], y [m], yaw [rad]) in the odom frame."""

@@ -65,7 +65,7 @@ class Sensors:
         self._rng = np.random.default_rng(self.spec.seed)
         self._previous: tuple[int, FloatArray] | None = None
 
-    def encoder(self, angles: list[float]) -> list[float]:
+    def encoder(self, angles: Sequence[float]) -> Sequence[float]:
         """Return the angles [rad] as the encoders count them (whole ticks, toward −∞)."""
         if not self._tick:
             return angles

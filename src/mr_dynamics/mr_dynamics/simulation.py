@@ -12,7 +12,8 @@ physical bound, is not kept: the simulation stops in a fault until :meth:`reset`
 from __future__ import annotations
 
 import math
-from typing import Any, Sequence
+import operator
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -85,7 +86,7 @@ class Simulation:
         self.velocity_commands = self.servo.full and velocity_servo_gain != 0.0
         #: Steps between encoder-odometry updates (a robot's odometry runs at its control rate).
         self.odometry_every = max(1, int(odometry_every))
-        self.fault = ''
+        self._fault = ''
         self.start_ns = self.step_count = 0
         self._odometry_from = 0  # the step of the odometry's last reading
         joints = len(model.wheel_positions(self.initial_state))
@@ -93,7 +94,12 @@ class Simulation:
                                lateral=model.twist_indices[1] is not None)
         self.odometry = EncoderOdometry(model, model.wheel_positions(self.initial_state),
                                         initial_pose)
+        self._wheel_angles = _items(model.wheel_angle_indices)
         self.reset(reset_time=True)
+        #: Advance one step; False once in a fault (``fault`` says why). Non-finite results
+        #: are not kept; the physical speed bound and the model's own fault (a robot that
+        #: fell) are checked at the odometry rate.
+        self.step: Callable[[], bool] = self._stepper()
 
     # --- time and state -------------------------------------------------------------------
     @property
@@ -117,9 +123,20 @@ class Simulation:
     def command_time_ns(self, value: int | None) -> None:
         self._command_time_ns = value
         #: The last step count at which the held input command applies as it is (-1: none
-        #: does: none held, or a velocity held for the wheel servo).
-        self._fresh_until = -1 if value is None or self.velocity_target is not None else \
-            (value + self.command_timeout_ns - self.start_ns) // self.dt_ns
+        #: does: none held, a velocity held for the wheel servo, or in a fault).
+        self._fresh_until = -1 if value is None or self.velocity_target is not None or \
+            self._fault else (value + self.command_timeout_ns - self.start_ns) // self.dt_ns
+
+    @property
+    def fault(self) -> str:
+        """Why the simulation stopped ('' while it runs); it steps no more until a reset."""
+        return self._fault
+
+    @fault.setter
+    def fault(self, reason: str) -> None:
+        self._fault = reason
+        if reason:
+            self._fresh_until = -1  # step's common case, a fresh command, is one no more
 
     @property
     def time_ns(self) -> int:
@@ -163,19 +180,20 @@ class Simulation:
         self._odometry_from = self.step_count  # the step of the odometry's last reading
         self._read_sensors(angles)
 
-    def _read_angles(self) -> list[float]:
+    def _read_angles(self) -> Sequence[float]:
         """Return the joint angles [rad] as the encoders read them now."""
-        state = self._state
-        return self.sensors.encoder([state[i] for i in self.model.wheel_angle_indices])
+        return self.sensors.encoder(self._wheel_angles(self._state))
 
-    def _read_sensors(self, angles: list[float]) -> None:
+    def _read_sensors(self, angles: Sequence[float]) -> None:
         """
         Take the joint readings and the odometry twist (after an odometry update).
 
         Exact joint velocities are the model's wheel speeds at this state and input, computed
         when first read (:attr:`joint_velocities`); sensor noise is drawn now, read or not.
         """
-        self._reading: tuple[list[float], FloatArray] = (self._state, self.applied_input())
+        self._reading: tuple[list[float], FloatArray] = (
+            self._state, self._command if self.step_count <= self._fresh_until else
+            self.applied_input())  # the held command, as applied_input says, without the call
         self._joint_angles = angles
         self._joint_speeds: FloatArray | None = None
         if not self.sensors.exact_velocities:
@@ -258,34 +276,41 @@ class Simulation:
         self._command = value
         self._command_list: list[float] = value.tolist()
 
-    def step(self) -> bool:
-        """
-        Advance one step; False once in a fault (``fault`` says why).
+    def _stepper(self) -> Callable[[], bool]:
+        """Build :attr:`step`, this simulation's step size, stepper and odometry period bound."""
+        advance, dt, every = self._advance, self.dt, self.odometry_every
+        odometry_update = self._odometry_update
 
-        Non-finite results are not kept; the physical speed bound and the model's own fault
-        (a robot that fell) are checked at the odometry rate.
-        """
-        if self.fault:
-            return False
-        count = self.step_count
-        if count <= self._fresh_until:
-            u = self._command_list  # the common case: a fresh held command (applied_input)
-        else:
-            u = self._unheld_input()
-            if self.velocity_target is not None and not self.command_stale:
-                self.servo.integrate(self.x, self.velocity_target, self.dt)
-        x = self._advance(self._state, u, self.dt)
-        if not math.isfinite(sum(x)) and not all(map(math.isfinite, x)):  # the sum is cheap
-            bad = [n for n, v in zip(self.model.state_names, x) if not math.isfinite(v)]
+        def step() -> bool:
+            count = self.step_count
+            if count <= self._fresh_until:  # the common case: a fresh held command, no fault
+                u = self._command_list
+            else:
+                if self._fault:
+                    return False
+                u = self._unheld_input()
+                if self.velocity_target is not None and not self.command_stale:
+                    self.servo.integrate(self.x, self.velocity_target, dt)
+            x = advance(self._state, u, dt)
+            total = sum(x, 0.0)  # nan (true) exactly when a value is not finite (or the sum
+            # overflows); a float start takes sum's float path at once
+            if total - total and self._refuse_non_finite(x, count):
+                return False
+            self._state, self._x_array = x, None
+            self.step_count = count = count + 1
+            if count % every:
+                return True  # faults are found at the odometry rate
+            odometry_update()
+            return not self._fault
+        return step
+
+    def _refuse_non_finite(self, x: list[float], count: int) -> bool:
+        """Fault if a value of ``x``, the state after step ``count``, is not finite."""
+        bad = [n for n, v in zip(self.model.state_names, x) if not math.isfinite(v)]
+        if bad:
             self.fault = (f'state became non-finite at step {count + 1} '
                           f'(t = {self.time_ns / 1e9:.3f} s): {", ".join(bad)}')
-            return False
-        self._state, self._x_array = x, None
-        self.step_count = count = count + 1
-        if count % self.odometry_every:
-            return True  # faults are found at the odometry rate
-        self._odometry_update()
-        return not self.fault
+        return bool(bad)
 
     def take_state(self, state: list[float], step_count: int) -> None:
         """
@@ -300,19 +325,22 @@ class Simulation:
     def odometry_step(self) -> bool:
         """Do what :meth:`step` does at the odometry rate; False once in a fault."""
         self._odometry_update()
-        return not self.fault
+        return not self._fault
 
     def _odometry_update(self) -> None:
         """Update the encoder odometry and sensor readings; check the speed bound and faults."""
-        gyro = None if self._gyro_index is None else self._state[self._gyro_index]
-        angles = self._read_angles()
-        elapsed = (self.step_count - self._odometry_from) * self.dt  # a period, but after a
-        self._odometry_from = self.step_count                   # reset or at a fleet phase
-        self.odometry.update(angles, elapsed, gyro)
+        state, count = self._state, self.step_count
+        angles = self.sensors.encoder(self._wheel_angles(state))  # _read_angles, inline
+        # The time since the last reading: a period, but after a reset or at a fleet phase.
+        self.odometry.update(angles, (count - self._odometry_from) * self.dt,
+                             None if self._gyro_index is None else state[self._gyro_index])
+        self._odometry_from = count
         self._read_sensors(angles)
         if self.speed_limit < math.inf:
             self._check_speed()
-        self.fault = self.fault or self.model.fault(self._state)
+        reason = self._fault or self.model.fault(state)
+        if reason:
+            self.fault = reason
 
     def _check_speed(self) -> None:
         """Fault when a twist component exceeds ``speed_limit`` (a diverging integration)."""
@@ -378,3 +406,10 @@ class Simulation:
         self.velocity_target = None
         self.command_time_ns = self.time_ns if stamp_ns is None else stamp_ns
         return count
+
+
+def _items(indices: Sequence[int]) -> Callable[[Sequence[float]], tuple[float, ...]]:
+    """Return a function taking the items at ``indices`` of a sequence, as a tuple."""
+    if len(indices) > 1:
+        return operator.itemgetter(*indices)
+    return lambda values: tuple(values[i] for i in indices)

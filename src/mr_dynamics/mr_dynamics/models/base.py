@@ -571,7 +571,7 @@ class DifferentialWheels:
                            current: FloatArray | Sequence[float]) -> tuple[float, float, float]:
         """Forward kinematics of the wheel-angle increments (written out: odometry rate)."""
         r, a = self.params.wheel_radius, self.half_track
-        d_l, d_r = float(current[0] - previous[0]), float(current[1] - previous[1])
+        d_l, d_r = current[0] - previous[0], current[1] - previous[1]
         return 0.5 * r * (d_l + d_r), 0.0, 0.5 * r * (d_r - d_l) / a
 
     def inverse_kinematics(self: TwoWheelGeometry, twist: Sequence[float]) -> FloatArray:
