@@ -102,16 +102,23 @@ def test_simulate_and_simulation_steps_give_the_same_doubles(kind):
     assert not np.array_equal(X[0], X[-1])  # the robot moved
 
 
+#: Every kind that declares a fused RK4 step, with its default parameters.
+FUSED_KINDS = [(kind, {}) for kind in models.KINDS
+               if models.create(kind).fused_stepper('rk4', False) is not None]
 #: Configurations whose fused steppers take other branches: actuator, friction, saturation.
-FUSED_VARIANTS = [
-    ('diff_drive', {}), ('diff_drive', {'actuator': 'dc_motor', 'coulomb_friction': 0.02}),
+FUSED_BRANCHES = [
+    ('diff_drive', {'actuator': 'dc_motor', 'coulomb_friction': 0.02}),
     ('diff_drive', {'rolling_resistance': 0.02, 'torque': {'effort_limit': math.inf}}),
-    ('first_order', {'linear_gain': 1.3, 'angular_time_constant': 0.05}), ('unicycle', {}),
-    ('diff_drive_slip', {}), ('diff_drive_slip', {'torque': {'effort_limit': math.inf},
-                                                  'friction_coefficient': 0.3})]
+    ('first_order', {'linear_gain': 1.3, 'angular_time_constant': 0.05}),
+    ('diff_drive_slip', {'torque': {'effort_limit': math.inf}, 'friction_coefficient': 0.3}),
+    ('omni3', {'torque': {'effort_limit': math.inf}}), ('mecanum4', {'actuator': 'dc_motor'})]
 
 
-@pytest.mark.parametrize('kind, params', FUSED_VARIANTS)
+def test_the_fused_kinds_are_found():
+    assert {'diff_drive', 'unicycle', 'omni3'} <= {kind for kind, _ in FUSED_KINDS}
+
+
+@pytest.mark.parametrize('kind, params', FUSED_KINDS + FUSED_BRANCHES)
 @pytest.mark.parametrize('wrap', [False, True])
 def test_fused_steppers_give_the_reference_loops_doubles(kind, params, wrap):
     robot = models.create(kind, **params)

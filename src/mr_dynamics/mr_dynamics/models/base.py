@@ -14,7 +14,8 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-from typing import Any, Callable, cast, ClassVar, Generic, Protocol, Sequence, TypeVar
+from typing import (Any, Callable, cast, ClassVar, Generic, NamedTuple, Protocol, Sequence,
+                    TypeVar)
 
 import numpy as np
 import numpy.typing as npt
@@ -603,6 +604,14 @@ class ClosureDynamics:
         return self._derivative
 
 
+class FusedDrive(NamedTuple):
+    """The wheel-torque terms of a fused RK4 step (:meth:`WheeledModel._fused_drive`)."""
+
+    torque: WheelTorque  #: ``torque(u_i, w_i)``, the actuator's wheel torque [N·m]
+    terms: list[str]  #: wheel i's torque in stage ``{k}``, an expression
+    prelude: list[str]  #: the lines run once per step, after ``u`` and ``dt``
+
+
 class WheeledModel(ClosureDynamics, Model[AP]):
     """
     A model whose inputs drive wheels through an actuator (torque source or DC motor).
@@ -676,6 +685,24 @@ class WheeledModel(ClosureDynamics, Model[AP]):
     def _effort_dynamics(self) -> ListFunction:
         """Build the mechanical derivative with the wheel torques given in place of the inputs."""
         return self._dynamics(applied_effort)
+
+    def _fused_drive(self, method: str, rates: Sequence[str]) -> FusedDrive | None:
+        """
+        Return the wheel-torque terms of a fused RK4 step (``fused_rk4``), or None.
+
+        None unless ``method`` is RK4 and the actuator has no states of its own. ``rates``: wheel
+        i's rate in stage ``{k}``. Wheel i's input is ``u{i}``; a torque that does not depend
+        on the wheel's rate (a torque source) is saturated once per step, in the prelude.
+        """
+        torque = self.actuator.wheel_torque_function()
+        if method != 'rk4' or torque is None:
+            return None
+        wheels = range(len(rates))
+        prelude = [', '.join(f'u{i}' for i in wheels) + ', = u']
+        if self.actuator.torque_depends_on_speed:
+            return FusedDrive(torque, [f'torque(u{i}, {rates[i]})' for i in wheels], prelude)
+        return FusedDrive(torque, [f'u{i}' for i in wheels],
+                          prelude + [f'u{i} = torque(u{i}, 0.0)' for i in wheels])
 
     @staticmethod
     def _batch_torque(models: Sequence[Model[Any]]) -> BatchTorque:

@@ -121,13 +121,10 @@ class DiffDrive(DifferentialWheels, WheeledModel[DiffDriveParams]):
         Only yaw, v and ω feed back; a torque that does not depend on the wheel's rate (a
         torque source) is saturated once per step.
         """
-        torque = self.actuator.wheel_torque_function()
-        if method != 'rk4' or torque is None:
+        drive = self._fused_drive(method, ('wl{k}', 'wr{k}'))
+        if drive is None:
             return None
-        p = self.params
-        per_stage = self.actuator.torque_depends_on_speed
-        drive_l, drive_r = ('torque(u_l, wl{k})', 'torque(u_r, wr{k})') if per_stage else \
-            ('u_l', 'u_r')
+        p, (drive_l, drive_r) = self.params, drive.terms
         stage = ['wl{k}, wr{k} = (v{k} - a * w{k}) / r, (v{k} + a * w{k}) / r',
                  f'nl, nr = {drive_l} - beta * wl{{k}}, {drive_r} - beta * wr{{k}}']
         if self._breakaway:
@@ -141,10 +138,8 @@ class DiffDrive(DifferentialWheels, WheeledModel[DiffDriveParams]):
             {'a': self.half_track, 'r': p.wheel_radius, 'mb': self.mass_offset,
              'mass': self.effective_mass, 'inertia': self.effective_inertia,
              'beta': p.viscous_friction, 'stick': self._breakaway, 'eps': p.friction_smoothing,
-             'torque': torque, 'cos': math.cos, 'sin': math.sin, 'tanh': math.tanh},
-            self.wrapped_indices if wrap else (),
-            ['u_l, u_r = u[0], u[1]' if per_stage else
-             'u_l, u_r = torque(u[0], 0.0), torque(u[1], 0.0)'])
+             'torque': drive.torque, 'cos': math.cos, 'sin': math.sin, 'tanh': math.tanh},
+            self.wrapped_indices if wrap else (), drive.prelude)
 
     @classmethod
     def batch_dynamics(cls, models: Sequence[Model[Any]]) -> BatchFunction:

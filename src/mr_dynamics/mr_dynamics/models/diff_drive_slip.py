@@ -164,13 +164,10 @@ class DiffDriveSlip(DifferentialWheels, WheeledModel[DiffDriveSlipParams]):
         The tyre forces stay one call per wheel and stage (the same function); a torque that
         does not depend on the wheel's rate (a torque source) is saturated once per step.
         """
-        torque = self.actuator.wheel_torque_function()
-        if method != 'rk4' or torque is None:
+        drive = self._fused_drive(method, ('sl{k}', 'sr{k}'))
+        if drive is None:
             return None
-        p = self.params
-        per_stage = self.actuator.torque_depends_on_speed
-        drive_l, drive_r = ('torque(u_l, sl{k})', 'torque(u_r, sr{k})') if per_stage else \
-            ('u_l', 'u_r')
+        p, (drive_l, drive_r) = self.params, drive.terms
         stage = ['fxl, fyl, _, _ = tyre(vx{k} - a * w{k}, vy{k}, sl{k})',
                  'fxr, fyr, _, _ = tyre(vx{k} + a * w{k}, vy{k}, sr{k})',
                  'drag = rolling * tanh(vx{k} / smoothing)',
@@ -188,11 +185,9 @@ class DiffDriveSlip(DifferentialWheels, WheeledModel[DiffDriveSlipParams]):
             {'a': self.half_track, 'b': p.cog_offset, 'm': p.mass, 'r': p.wheel_radius,
              'inertia': p.inertia, 'i0': self.total_wheel_inertia,
              'beta': p.viscous_friction, 'rolling': self._rolling,
-             'smoothing': p.friction_smoothing, 'tyre': self._tyre, 'torque': torque,
+             'smoothing': p.friction_smoothing, 'tyre': self._tyre, 'torque': drive.torque,
              'cos': math.cos, 'sin': math.sin, 'tanh': math.tanh},
-            self.wrapped_indices if wrap else (),
-            ['u_l, u_r = u[0], u[1]' if per_stage else
-             'u_l, u_r = torque(u[0], 0.0), torque(u[1], 0.0)'])
+            self.wrapped_indices if wrap else (), drive.prelude)
 
     @classmethod
     def batch_dynamics(cls, models: Sequence[Model[Any]]) -> BatchFunction:

@@ -128,38 +128,33 @@ class HolonomicWheeledModel(WheeledModel[HP]):
         :func:`_dot`; only yaw and the twist feed back; a torque that does not depend on the
         wheel's rate (a torque source) is saturated once per step.
         """
-        torque = self.actuator.wheel_torque_function()
-        if method != 'rk4' or torque is None:
-            return None
         wheels = range(len(self.wheel_labels))
-        per_stage = self.actuator.torque_depends_on_speed
-        prelude = [', '.join(f'u{i}' for i in wheels) + ', = u']
-        if not per_stage:
-            prelude += [f'u{i} = torque(u{i}, 0.0)' for i in wheels]
+        drive = self._fused_drive(method, [f'rate{i}_{{k}}' for i in wheels])
+        if drive is None:
+            return None
         p, (dx, dy, dw) = self.params, self._body_friction
         constants = {f'j{i}_{c}': self._j[i][c] for i in wheels for c in range(3)}
         constants.update({f'minv{r}{c}': self._m_inv[r][c] for r in range(3) for c in range(3)})
-        constants.update(m=p.mass, beta=p.viscous_friction, dx=dx, dy=dy, dw=dw, torque=torque,
-                         cos=math.cos, sin=math.sin)
+        constants.update(m=p.mass, beta=p.viscous_friction, dx=dx, dy=dy, dw=dw,
+                         torque=drive.torque, cos=math.cos, sin=math.sin)
         return fused_rk4(
             ('px', 'py', 'yaw', 'vx', 'vy', 'wz', *(f'angle{i}_' for i in wheels)),
             ('vx{k} * c{k} - vy{k} * s{k}', 'vx{k} * s{k} + vy{k} * c{k}', 'wz{k}', 'a0_{k}',
              'a1_{k}', 'a2_{k}', *(f'rate{i}_{{k}}' for i in wheels)), (2, 3, 4, 5),
-            self._fused_stage(per_stage), constants, self.wrapped_indices if wrap else (),
-            prelude)
+            self._fused_stage(drive.terms), constants, self.wrapped_indices if wrap else (),
+            drive.prelude)
 
-    def _fused_stage(self, per_stage: bool) -> list[str]:
+    def _fused_stage(self, drives: Sequence[str]) -> list[str]:
         """
         Return the source of one stage {k} of :meth:`fused_stepper` (see ``fused_rk4``).
 
-        Wheel i's rate is ``rate{i}_{k}`` and its input ``u{i}`` (the torque itself unless
-        ``per_stage``); J's entries are ``j{i}_{c}``, M⁻¹'s ``minv{r}{c}``.
+        Wheel i's rate is ``rate{i}_{k}`` and its torque ``drives[i]``; J's entries are
+        ``j{i}_{c}``, M⁻¹'s ``minv{r}{c}``.
         """
         wheels = range(len(self.wheel_labels))
-        drive = 'torque(u{i}, rate{i}_{{k}})' if per_stage else 'u{i}'
         return [*(f'rate{i}_{{k}} = j{i}_0 * vx{{k}} + j{i}_1 * vy{{k}} + j{i}_2 * wz{{k}}'
                   for i in wheels),
-                *(f'n{i} = {drive.format(i=i)} - beta * rate{i}_{{k}}' for i in wheels),
+                *(f'n{i} = {drives[i]} - beta * rate{i}_{{k}}' for i in wheels),
                 *(f'f{c} = ' + ' + '.join(f'j{i}_{c} * n{i}' for i in wheels) for c in range(3)),
                 # (m ω) v, as the derivative's m * w * v; -(m ω) is its (-m) ω exactly.
                 'mw = m * wz{k}',
