@@ -3,12 +3,13 @@
 # SPDX-License-Identifier: Apache-2.0
 """Model benchmark: the library's RK4 against a hand-written one, every robot file.
 
-    scripts/bench.sh benchmarks/bench_models.py [--steps 20000 --repeats 5]
+    scripts/bench.sh benchmarks/bench_models.py [--steps 20000 --repeats 9]
 
 Per robot file: µs per step of a hand-written plain-Python RK4 of the same equations and
 parameters (straight-line float code, local variables, ``math``; below, one function per
 kind), of ``integrators.simulate`` and of ``Simulation.step`` (odometry every 10 steps), and
-the speed ratios hand / library (1.0: as fast as hand-written code). Each hand-written RK4 is
+the speed ratios hand / library (1.0: as fast as hand-written code; the median over the
+repeats of each repeat's ratio, its three measured back to back). Each hand-written RK4 is
 first checked against ``integrators.simulate`` (2000 steps, ~1e-12 relative), so that the
 comparison is of the same arithmetic.
 """
@@ -458,11 +459,12 @@ def sim_steps(model: Any, joints: Any, x0: np.ndarray, u: np.ndarray, steps: int
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--steps', type=int, default=20000)
-    parser.add_argument('--repeats', type=int, default=5)
+    parser.add_argument('--repeats', type=int, default=9)
     args = parser.parse_args()
     steps = args.steps
-    print(f'model benchmark on {os.cpu_count()} cores: dt = 1 ms RK4, median of '
-          f'{args.repeats} x {steps} steps (the machine may be shared: figures are noisy)')
+    print(f'model benchmark on {os.cpu_count()} cores: dt = 1 ms RK4, {args.repeats} repeats of '
+          f'{steps} steps; times: medians, ratios: medians of the repeats\' ratios (the machine '
+          'may be shared: figures are noisy)')
     print('| robot file | states | µs/step hand-written | µs/step simulate | '
           'µs/step Simulation.step | simulate / hand | Simulation.step / hand |')
     print('|---|---|---|---|---|---|---|')
@@ -475,7 +477,7 @@ def main() -> None:
         hand = HAND_WRITTEN[model.kind](model)
         check(hand, model, x0, u, name)
         times: dict[str, list[float]] = {'hand': [], 'simulate': [], 'step': []}
-        for _ in range(args.repeats):
+        for _ in range(args.repeats):  # the three back to back: a repeat's ratios are paired
             times['hand'].append(per_step_us(
                 lambda: hand(x0.tolist(), u.tolist(), DT, steps), steps))
             times['simulate'].append(per_step_us(
@@ -484,7 +486,18 @@ def main() -> None:
         hand_us, sim_us, step_us = (statistics.median(times[k])
                                     for k in ('hand', 'simulate', 'step'))
         print(f'| {name} | {len(model.state_names)} | {hand_us:.2f} | {sim_us:.2f} | '
-              f'{step_us:.2f} | {hand_us / sim_us:.2f} | {hand_us / step_us:.2f} |')
+              f'{step_us:.2f} | {paired_ratio(times, "simulate"):.2f} | '
+              f'{paired_ratio(times, "step"):.2f} |')
+
+
+def paired_ratio(times: dict[str, list[float]], library: str) -> float:
+    """
+    Median over the repeats of hand / library, each of one repeat (measured back to back).
+
+    A machine that slows for a while slows both sides of a pair alike, so this is steadier
+    than the ratio of the medians when another process takes the core now and then.
+    """
+    return statistics.median(h / t for h, t in zip(times['hand'], times[library]))
 
 
 if __name__ == '__main__':

@@ -69,7 +69,8 @@ class Api:
         if cancel_after_feedback:
             spin_until(self.node, lambda: feedback)
             handle.cancel_goal_async()
-        else:  # rclpy's client drops feedback taken after the result: ask for it only then
+        elif steps:  # rclpy's client drops feedback taken after the result: ask for it only
+            # then (a goal of 0 steps sends none)
             spin_until(self.node, lambda: (feedback and feedback[-1].remaining_steps == 0)
                        or handle.status in (GoalStatus.STATUS_ABORTED,
                                             GoalStatus.STATUS_CANCELED), 30.0)
