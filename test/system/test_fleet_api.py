@@ -8,7 +8,8 @@ import math
 import os
 
 from geometry_msgs.msg import PoseStamped, Twist, Vector3
-from harness import call, Latest, ROBOTS, spin_for, spin_until
+from harness import (call, Latest, ROBOTS, spin_for, spin_until,
+                     wait_publishers_reach)
 from mr_dynamics import models
 from mr_dynamics.nodes.sim_api import body_twist
 from mr_dynamics_msgs.msg import RobotState, WheelCommand
@@ -199,13 +200,14 @@ def test_a_spawned_robot_follows_the_same_doubles_as_alone(test_node, launch, tm
         commands[key] = test_node.create_publisher(WheelCommand, f'{ns}/wheel_commands', 10)
     spin_until(test_node, lambda: all(p.get_subscription_count() for p in commands.values()),
                timeout=20.0)
+    for api in (fleet_api, lone_api):  # their sides too: a command is sent once
+        wait_publishers_reach(test_node, api.clients['step_simulation'])
     # The spawned robot is robot 1 of the fleet: it publishes at the steps k % 10 == 1
     # (Fleet.phase); 37 + 704 = 741 is one of them. The lone one publishes at every step.
     for torques, count in (((0.4, 0.25), 300), ((-0.1, 0.3), 404)):
-        for _ in range(10):  # sent again and again: holding it twice at one sim time is a no-op
-            for publisher in commands.values():
-                publisher.publish(WheelCommand(mode=WheelCommand.EFFORT, values=list(torques)))
-            spin_for(test_node, 0.2)
+        for publisher in commands.values():
+            publisher.publish(WheelCommand(mode=WheelCommand.EFFORT, values=list(torques)))
+        spin_for(test_node, 0.3)
         for api in (fleet_api, lone_api):
             assert api('step_simulation', steps=count).result.result == Result.RESULT_OK
     ends = {'sp': 741 * 1_000_000, 'lone': 704 * 1_000_000}

@@ -7,7 +7,8 @@ from __future__ import annotations
 import os
 
 from geometry_msgs.msg import Pose, Twist
-from harness import call, Latest, ROBOTS, spin_for, spin_until
+from harness import (call, Latest, ROBOTS, spin_for, spin_until,
+                     wait_publishers_reach)
 from mr_dynamics_msgs.msg import RobotState, WheelCommand
 from mr_dynamics_msgs.srv import SetPose, Step
 from nav_msgs.msg import Odometry
@@ -51,11 +52,12 @@ def test_a_robot_in_the_fleet_follows_the_same_doubles_as_alone(test_node, launc
              'alone': test_node.create_client(Step, '/alone/step')}
     spin_until(test_node, lambda: all(p.get_subscription_count() for p in commands.values()),
                timeout=20.0)
+    for client in steps.values():  # their sides too: a command is sent once
+        wait_publishers_reach(test_node, client)
     for torques, count in (((0.4, 0.25), 300), ((-0.1, 0.3), 401)):
-        for _ in range(10):  # sent again and again: holding it twice at one sim time is a no-op
-            for publisher in commands.values():
-                publisher.publish(WheelCommand(mode=WheelCommand.EFFORT, values=list(torques)))
-            spin_for(test_node, 0.2)
+        for publisher in commands.values():
+            publisher.publish(WheelCommand(mode=WheelCommand.EFFORT, values=list(torques)))
+        spin_for(test_node, 0.3)
         for client in steps.values():
             assert call(test_node, client, Step.Request(steps=count)).success
     end_ns = 701 * 1_000_000
