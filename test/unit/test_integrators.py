@@ -111,6 +111,7 @@ FUSED_BRANCHES = [
     ('diff_drive', {'rolling_resistance': 0.02, 'torque': {'effort_limit': math.inf}}),
     ('first_order', {'linear_gain': 1.3, 'angular_time_constant': 0.05}),
     ('diff_drive_slip', {'torque': {'effort_limit': math.inf}, 'friction_coefficient': 0.3}),
+    ('diff_drive_slip', {'actuator': 'dc_motor'}),
     ('omni3', {'torque': {'effort_limit': math.inf}}), ('mecanum4', {'actuator': 'dc_motor'})]
 
 

@@ -4,12 +4,13 @@
 
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
 import pytest
 
-from mr_dynamics import models
+from mr_dynamics import models, simulation
 from mr_dynamics.odometry import EncoderOdometry
 from mr_dynamics.simulation import CommandError, Simulation
 from mr_dynamics.wheel_servo import WheelServo
@@ -214,7 +215,7 @@ def _too_fast_diff_drive():
 
 def _fallen_one_wheel():
     model = models.create('one_wheel')
-    sim = Simulation(model, ('wheel_joint', 'reaction_wheel_joint'), 1e-3, command_timeout=10.0)
+    sim = Simulation(model, model.wheel_joint_names, 1e-3, command_timeout=10.0)
     x = sim.x.copy()
     x[model.state_names.index('lean')] = math.radians(85.0)
     sim.x = x
@@ -235,6 +236,29 @@ def test_a_fault_stops_every_later_step_even_under_a_fresh_command(faulting):
     assert sim.step_count == count and np.array_equal(sim.x, state)
     sim.reset()
     assert sim.step() and not sim.fault
+
+
+@pytest.mark.parametrize('duplicate', [copy.copy, copy.deepcopy])
+def test_a_copy_steps_itself_and_not_the_original(duplicate):
+    sim = make(command_timeout=10.0, odometry_every=3)
+    sim.hold(np.array([0.3, 0.2]))
+    for _ in range(5):
+        sim.step()
+    clone = duplicate(sim)
+    for _ in range(50):
+        clone.step()
+    assert (sim.step_count, clone.step_count) == (5, 55)
+    for _ in range(50):
+        sim.step()
+    assert sim.x.tolist() == clone.x.tolist()
+    if duplicate is copy.deepcopy:  # its own odometry (a shallow copy shares the original's)
+        assert clone.odometry is not sim.odometry
+        assert sim.odometry.pose() == clone.odometry.pose()
+
+
+@pytest.mark.parametrize('indices', [(), (2,), (0, 3), (3, 1, 2)])
+def test_the_wheel_angles_are_read_at_any_number_of_indices(indices):
+    assert simulation._items(indices)([0.5, 1.5, 2.5, 3.5]) == tuple(0.5 + i for i in indices)
 
 
 def test_teleport_resets_odometry_to_the_new_pose():

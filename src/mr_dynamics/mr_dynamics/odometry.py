@@ -43,11 +43,12 @@ class EncoderOdometry:
         Integrate the motion since the previous readings [rad] taken ``dt`` [s] ago.
 
         The twist (:attr:`twist`) is that motion over ``dt``, as a robot's odometry computes it.
+        A tuple of readings is kept as given (give floats); anything else is copied as floats.
         For a model whose encoders do not see yaw (``odometry_yaw_from_gyro``), the heading
         change is that of ``gyro_yaw`` [rad], an integrated gyro's reading.
         """
         current = wheel_positions if type(wheel_positions) is tuple else \
-            tuple(map(float, wheel_positions))  # kept as read: a tuple is not changed later
+            tuple(map(float, wheel_positions))  # a tuple is kept as given (it cannot change)
         dx, dy, dyaw = self._increment(self._last, current)
         self._last = current
         if gyro_yaw is not None:

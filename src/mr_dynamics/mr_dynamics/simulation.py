@@ -11,6 +11,7 @@ physical bound, is not kept: the simulation stops in a fault until :meth:`reset`
 
 from __future__ import annotations
 
+import copy
 import math
 import operator
 from typing import Any, Callable, Sequence
@@ -96,10 +97,25 @@ class Simulation:
                                         initial_pose)
         self._wheel_angles = _items(model.wheel_angle_indices)
         self.reset(reset_time=True)
-        #: Advance one step; False once in a fault (``fault`` says why). Non-finite results
-        #: are not kept; the physical speed bound and the model's own fault (a robot that
-        #: fell) are checked at the odometry rate.
+        #: Advance one step; False once in a fault (see :meth:`_stepper`). Bound to this
+        #: instance (a hot path): a subclass overrides :meth:`_stepper`; a copy binds its own.
         self.step: Callable[[], bool] = self._stepper()
+
+    def __copy__(self) -> Simulation:
+        """Return a shallow copy whose :attr:`step` steps the copy."""
+        clone = object.__new__(type(self))
+        clone.__dict__.update(self.__dict__)
+        clone.step = clone._stepper()
+        return clone
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> Simulation:
+        """Return a deep copy whose :attr:`step` steps the copy."""
+        clone = object.__new__(type(self))
+        memo[id(self)] = clone
+        clone.__dict__.update({name: copy.deepcopy(value, memo)
+                               for name, value in self.__dict__.items() if name != 'step'})
+        clone.step = clone._stepper()
+        return clone
 
     # --- time and state -------------------------------------------------------------------
     @property
@@ -277,11 +293,17 @@ class Simulation:
         self._command_list: list[float] = value.tolist()
 
     def _stepper(self) -> Callable[[], bool]:
-        """Build :attr:`step`, this simulation's step size, stepper and odometry period bound."""
+        """Build :attr:`step` with this simulation's stepper, dt and odometry period bound."""
         advance, dt, every = self._advance, self.dt, self.odometry_every
         odometry_update = self._odometry_update
 
         def step() -> bool:
+            """
+            Advance one step; False once in a fault (``fault`` says why).
+
+            Non-finite results are not kept; the physical speed bound and the model's own
+            fault (a robot that fell) are checked at the odometry rate.
+            """
             count = self.step_count
             if count <= self._fresh_until:  # the common case: a fresh held command, no fault
                 u = self._command_list
@@ -292,8 +314,9 @@ class Simulation:
                 if self.velocity_target is not None and not self.command_stale:
                     self.servo.integrate(self.x, self.velocity_target, dt)
             x = advance(self._state, u, dt)
-            total = sum(x, 0.0)  # nan (true) exactly when a value is not finite (or the sum
-            # overflows); a float start takes sum's float path at once
+            total = sum(x, 0.0)  # from a float: sum's float path at once
+            # total - total is nan (true) exactly when a value is not finite or the sum
+            # overflows (then nothing is refused and the step is kept)
             if total - total and self._refuse_non_finite(x, count):
                 return False
             self._state, self._x_array = x, None
@@ -305,7 +328,7 @@ class Simulation:
         return step
 
     def _refuse_non_finite(self, x: list[float], count: int) -> bool:
-        """Fault if a value of ``x``, the state after step ``count``, is not finite."""
+        """Say whether a value of ``x`` (after step ``count``) is not finite; fault if so."""
         bad = [n for n, v in zip(self.model.state_names, x) if not math.isfinite(v)]
         if bad:
             self.fault = (f'state became non-finite at step {count + 1} '
@@ -316,14 +339,14 @@ class Simulation:
         """
         Take the state ``state`` reached at ``step_count`` by another stepper (a fleet's).
 
-        The state is as :meth:`step` leaves it (finite, angles wrapped); nothing else runs: at
+        The state is as :attr:`step` leaves it (finite, angles wrapped); nothing else runs: at
         an odometry step, call :meth:`odometry_step` next.
         """
         self._state, self._x_array = state, None
         self.step_count = step_count
 
     def odometry_step(self) -> bool:
-        """Do what :meth:`step` does at the odometry rate; False once in a fault."""
+        """Do what :attr:`step` does at the odometry rate; False once in a fault."""
         self._odometry_update()
         return not self._fault
 

@@ -128,10 +128,11 @@ class HolonomicWheeledModel(WheeledModel[HP]):
         :func:`_dot`; only yaw and the twist feed back; a torque that does not depend on the
         wheel's rate (a torque source) is saturated once per step.
         """
-        wheels = range(len(self.wheel_labels))
-        drive = self._fused_drive(method, [f'rate{i}_{{k}}' for i in wheels])
+        rates = [f'rate{i}_{{k}}' for i in range(len(self.wheel_labels))]
+        drive = self._fused_drive(method, rates)
         if drive is None:
             return None
+        wheels = range(len(rates))
         p, (dx, dy, dw) = self.params, self._body_friction
         constants = {f'j{i}_{c}': self._j[i][c] for i in wheels for c in range(3)}
         constants.update({f'minv{r}{c}': self._m_inv[r][c] for r in range(3) for c in range(3)})
@@ -140,7 +141,7 @@ class HolonomicWheeledModel(WheeledModel[HP]):
         return fused_rk4(
             ('px', 'py', 'yaw', 'vx', 'vy', 'wz', *(f'angle{i}_' for i in wheels)),
             ('vx{k} * c{k} - vy{k} * s{k}', 'vx{k} * s{k} + vy{k} * c{k}', 'wz{k}', 'a0_{k}',
-             'a1_{k}', 'a2_{k}', *(f'rate{i}_{{k}}' for i in wheels)), (2, 3, 4, 5),
+             'a1_{k}', 'a2_{k}', *rates), (2, 3, 4, 5),
             self._fused_stage(drive.terms), constants, self.wrapped_indices if wrap else (),
             drive.prelude)
 
