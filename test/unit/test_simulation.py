@@ -222,8 +222,14 @@ def _fallen_one_wheel():
     return sim, np.zeros(2)
 
 
-@pytest.mark.parametrize('faulting', [_diverging_first_order, _too_fast_diff_drive,
-                                      _fallen_one_wheel])
+def _spinning_first_order():
+    # ω diverges; a stage's yaw becomes inf, and cos(inf) raises (math domain error).
+    sim = make('first_order', params={'angular_time_constant': 1e-5}, command_timeout=10.0)
+    return sim, np.array([0.0, 1.0])
+
+
+@pytest.mark.parametrize('faulting', [_diverging_first_order, _spinning_first_order,
+                                      _too_fast_diff_drive, _fallen_one_wheel])
 def test_a_fault_stops_every_later_step_even_under_a_fresh_command(faulting):
     sim, command = faulting()
     sim.hold(command)
@@ -259,6 +265,14 @@ def test_a_copy_steps_itself_and_not_the_original(duplicate):
 @pytest.mark.parametrize('indices', [(), (2,), (0, 3), (3, 1, 2)])
 def test_the_wheel_angles_are_read_at_any_number_of_indices(indices):
     assert simulation._items(indices)([0.5, 1.5, 2.5, 3.5]) == tuple(0.5 + i for i in indices)
+
+
+def test_a_step_that_cannot_be_computed_is_a_fault_that_names_the_error():
+    sim, command = _spinning_first_order()
+    sim.hold(command)
+    ok = [sim.step() for _ in range(200)]
+    assert not all(ok) and 'non-finite' in sim.fault and 'math domain error' in sim.fault
+    assert np.all(np.isfinite(sim.x))
 
 
 def test_teleport_resets_odometry_to_the_new_pose():

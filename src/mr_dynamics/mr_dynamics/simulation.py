@@ -313,7 +313,10 @@ class Simulation:
                 u = self._unheld_input()
                 if self.velocity_target is not None and not self.command_stale:
                     self.servo.integrate(self.x, self.velocity_target, dt)
-            x = advance(self._state, u, dt)
+            try:
+                x = advance(self._state, u, dt)
+            except (ArithmeticError, ValueError) as err:  # e.g. cos(inf) in a diverging stage
+                return self._refuse_diverged(err, count)
             total = sum(x, 0.0)  # from a float: sum's float path at once
             # total - total is nan (true) exactly when a value is not finite or the sum
             # overflows (then nothing is refused and the step is kept)
@@ -326,6 +329,12 @@ class Simulation:
             odometry_update()
             return not self._fault
         return step
+
+    def _refuse_diverged(self, err: Exception, count: int) -> bool:
+        """Fault: step ``count`` + 1 could not be computed (``err``: a math error); False."""
+        self.fault = (f'state became non-finite at step {count + 1} '
+                      f'(t = {self.time_ns / 1e9:.3f} s): the step failed ({err})')
+        return False
 
     def _refuse_non_finite(self, x: list[float], count: int) -> bool:
         """Say whether a value of ``x`` (after step ``count``) is not finite; fault if so."""
