@@ -145,6 +145,14 @@ def test_fused_steppers_give_the_reference_loops_doubles(kind, params, wrap):
     assert (turned > math.pi) == wrap  # yaw went past ±π: a wrap shows as a jump of 2π
 
 
+def test_a_step_that_cannot_be_computed_is_refused_naming_it():
+    # ω diverges (RK4 at 1 ms on a 10 µs time constant); a stage's yaw becomes inf, cos(inf)
+    robot = models.create('first_order', angular_time_constant=1e-5)
+    with pytest.raises(ValueError, match=r'first_order: step \d+ \(from t = 0\.0\d+ s\) '
+                                         r'cannot be computed \(math domain error\)'):
+        integrators.simulate(robot, robot.default_state(), np.array([0.0, 1.0]), 1e-3, 1.0)
+
+
 def test_a_fused_stepper_follows_a_changed_step_size():
     robot = models.create('unicycle')
     advance = integrators.list_stepper(robot, 'rk4')

@@ -164,6 +164,8 @@ def simulate(model: Model[Any], x0: FloatArray, u: Union[FloatArray, InputFuncti
     the start of each step. Returns ``(t, X)``: times ``k dt`` (k = 0..n, n = round(t_end/dt))
     and the states (shape (n + 1, len(state_names))), yaw wrapped after every step. The steps
     run on plain lists (:func:`list_stepper`), the same doubles as :class:`Simulation` steps.
+    Values that overflow are returned as computed (inf, nan); a step that cannot be computed
+    at all (a math error) raises ValueError naming the step and its time.
     """
     if not dt > 0.0 or not math.isfinite(dt):
         raise ValueError(f'dt = {dt!r}: must be a finite number > 0 [s]')
@@ -179,13 +181,19 @@ def simulate(model: Model[Any], x0: FloatArray, u: Union[FloatArray, InputFuncti
     x = start.tolist()
     flat = list(x)  # one flat list of floats: no container per step for the collector to scan
     extend = flat.extend
-    if callable(u):
-        for k in range(n):
-            x = advance(x, np.asarray(u(t[k], np.array(x)), dtype=float).tolist(), dt)
-            extend(x)
-    else:
-        held = np.asarray(u, dtype=float).tolist()
-        for _ in range(n):
-            x = advance(x, held, dt)
-            extend(x)
+    try:
+        if callable(u):
+            for k in range(n):
+                x = advance(x, np.asarray(u(t[k], np.array(x)), dtype=float).tolist(), dt)
+                extend(x)
+        else:
+            held = np.asarray(u, dtype=float).tolist()
+            for _ in range(n):
+                x = advance(x, held, dt)
+                extend(x)
+    except (ArithmeticError, ValueError) as err:  # e.g. cos(inf) in a diverging stage
+        done = len(flat) // start.size - 1
+        raise ValueError(f'{model.kind}: step {done + 1} (from t = {done * dt:g} s) cannot be '
+                         f'computed ({err}): the integration diverged (reduce dt) or the input '
+                         'failed') from err
     return t, np.fromiter(flat, float, len(flat)).reshape(n + 1, start.size)
