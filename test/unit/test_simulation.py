@@ -275,6 +275,23 @@ def test_a_step_that_cannot_be_computed_is_a_fault_that_names_the_error():
     assert np.all(np.isfinite(sim.x))
 
 
+@pytest.mark.parametrize('kind', [k for k in models.KINDS
+                                  if models.create(k).actuator_kind != 'none'])
+def test_dc_motors_with_inductance_are_servoed_to_a_wheel_speed(kind):
+    model = models.create(kind, actuator='dc_motor', motor={'armature_inductance': 1e-3})
+    sim = Simulation(model, model.wheel_joint_names, 1e-3, command_timeout=10.0)
+    quasi_static = models.create(kind, actuator='dc_motor')
+    assert len(model.state_names) > len(quasi_static.state_names)  # the currents are states
+    assert np.all(sim.servo.gains > 0.0)
+    if not sim.velocity_commands:  # a steered kind: not every wheel joint is driven
+        return
+    target = np.full(len(model.wheel_joint_names), 5.0)
+    sim.hold_velocity(target)
+    for _ in range(300):  # 15 servo time constants
+        assert sim.step(), sim.fault
+    assert sim.joint_velocities == pytest.approx(target, rel=0.05)
+
+
 def test_teleport_resets_odometry_to_the_new_pose():
     sim = make(command_timeout=10.0)
     sim.hold(np.array([0.2, 0.2]))

@@ -39,14 +39,20 @@ def drive_inputs(model: Model[Any]) -> list[int]:
 
 
 def wheel_response(model: Model[Any]) -> FloatArray:
-    """b_k = ∂(dω_k/dt)/∂u_k at rest for each drive input k [rad/s² per input unit]."""
+    """
+    b_k = ∂(dω_k/dt)/∂u_k at rest for each drive input k [rad/s² per input unit].
+
+    Actuator states (a motor's current under inductance) are at their steady values for the
+    input (:meth:`~mr_dynamics.models.base.Model.moving_state`): the response the loop sees
+    once the electrical transient, much faster than the loop, has settled.
+    """
     inputs = drive_inputs(model)
-    x0 = model.default_state()
     zero = np.zeros(len(model.input_names))
     _, high = model.input_limits()
 
     def wheel_accel(u: FloatArray) -> FloatArray:
         # Wheel speeds are linear in the state, so one unit Euler step gives their rate.
+        x0 = model.moving_state((0.0, 0.0, 0.0), u)
         return model.wheel_speeds(x0 + model.f(x0, u), u) - model.wheel_speeds(x0, u)
 
     base = wheel_accel(zero)
