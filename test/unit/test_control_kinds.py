@@ -43,3 +43,14 @@ def test_every_kind_follows_a_twist_on_the_axes_it_controls(kind):
             assert 0.2 < twist[0] < 0.8
         else:
             assert twist[axis] == pytest.approx(target, rel=0.03), (axis, twist)
+
+
+@pytest.mark.parametrize('kind', [k for k in models.KINDS
+                                  if models.create(k).actuator_kind == 'torque'])
+def test_an_unlimited_torque_is_followed_with_the_default_gains(kind):
+    """An infinite effort limit (valid) gives unlimited authority, not a NaN gain."""
+    model = models.create(kind, torque={'effort_limit': math.inf})
+    twist, controllable = track(model, [0.4, 0.2, 0.3], seconds=1.0)
+    for axis, target in enumerate([0.4, 0.2, 0.3]):
+        if controllable[axis]:
+            assert twist[axis] == pytest.approx(target, rel=0.03), (axis, twist)

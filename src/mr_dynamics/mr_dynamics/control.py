@@ -355,6 +355,8 @@ def actuator_authority(model: Model[Any], axis: int) -> float:
     u = _extreme_inputs(controller, axis)
     if u is None:
         return 0.0
+    if np.isinf(u).any():  # an unlimited input pushing along the axis
+        return math.inf
     inverse, zero = controller.inverse, 0.0 * u
     pushed = inverse.twist_rate(inverse.moving_state((0.0, 0.0, 0.0), u), u)[axis]
     drift = inverse.twist_rate(inverse.moving_state((0.0, 0.0, 0.0), zero), zero)[axis]
@@ -378,6 +380,8 @@ def reachable_velocity(model: Model[Any], axis: int) -> float:
     u = _extreme_inputs(controller, axis)
     if u is None:
         return 0.0
+    if np.isinf(u).any():  # an unlimited input pushing along the axis
+        return math.inf
     inverse = controller.inverse
 
     def accelerates(speed: float) -> bool:
