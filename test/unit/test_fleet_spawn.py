@@ -54,6 +54,20 @@ def test_a_robot_is_read_from_a_path_a_file_uri_or_its_text():
     ('', '/**: {ros__parameters: {model: {kind: omni3, mass: -1.0}}}', 'parse', 'mass'),
     ('', '/**: {ros__parameters: {model: {kind: tank}}}', 'parse', 'tank'),
     ('', '/**: {ros__parameters: {model: {kind: omni3}, joints: [a]}}', 'parse', 'joints'),
+    # Malformed values of every type: named, never a TypeError out of the service.
+    ('', '/**: {ros__parameters: {model: {kind: diff_drive}, joints: 3}}', 'parse', 'joints = 3'),
+    ('', '/**: {ros__parameters: {model: {kind: diff_drive}, joints: [[a], [b]]}}', 'parse',
+     'joints'),
+    ('', '/**: {ros__parameters: {model: {kind: diff_drive}, joints: ab}}', 'parse', "'ab'"),
+    ('', '/**: {ros__parameters: {model: {kind: diff_drive}, joints: {a: 1, b: 2}}}', 'parse',
+     'joints'),
+    ('', '/**: {ros__parameters: {model: {kind: [x]}}}', 'parse', "model.kind = ['x']"),
+    ('', '/**: {ros__parameters: {model: {kind: {a: 1}}}}', 'parse', 'model.kind'),
+    ('', '/**: {ros__parameters: {model: {kind: diff_drive, 1: 2}}}', 'parse', 'key 1'),
+    ('', '/**: {ros__parameters: {model: {kind: diff_drive, motor: {1: 2}}}}', 'parse',
+     'model.motor: key 1'),
+    ('', '/**: {ros__parameters: {model: {kind: diff_drive, terrain: [ice]}}}', 'parse',
+     'terrain'),
 ])
 def test_a_bad_robot_is_refused_with_the_reason_the_source_and_the_field(uri, text, reason,
                                                                          named):

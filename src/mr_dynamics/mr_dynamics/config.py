@@ -51,13 +51,23 @@ def model_from_parameters(values: Mapping[str, Any], source: str = 'parameters'
     """Build the model from a ``model`` mapping (``kind`` + parameters)."""
     spec = dict(values)
     kind = spec.pop('kind', None)
-    if kind is None:
-        raise ConfigError(f'{source}: model.kind is missing; valid kinds: '
+    if not isinstance(kind, str):
+        raise ConfigError(f'{source}: model.kind = {kind!r}: need one of '
                           f'{", ".join(models.KINDS)}')
+    _need_string_keys(spec, f'{source}: model')
     try:
         return models.create(kind, **spec)
     except ValueError as err:
         raise ConfigError(f'{source}: model: {err}') from None
+
+
+def _need_string_keys(mapping: Mapping[Any, Any], where: str) -> None:
+    """ConfigError naming a key of ``mapping`` (or of a mapping in it) that is not a string."""
+    for key, value in mapping.items():
+        if not isinstance(key, str):
+            raise ConfigError(f'{where}: key {key!r} is not a parameter name')
+        if isinstance(value, Mapping):
+            _need_string_keys(value, f'{where}.{key}')
 
 
 def joints_for(model: models.Model[Any], joints: Any, source: str = 'parameters'
@@ -65,10 +75,10 @@ def joints_for(model: models.Model[Any], joints: Any, source: str = 'parameters'
     """Return the validated wheel joint names (default: the model's), one per wheel."""
     if joints in (None, [], ()):
         return model.wheel_joint_names
-    names = tuple(joints)
-    if (len(names) != len(model.wheel_joint_names) or len(set(names)) != len(names)
-            or not all(isinstance(n, str) and n for n in names)):
-        raise ConfigError(f'{source}: joints = {list(names)!r}: need '
+    names = tuple(joints) if isinstance(joints, (list, tuple)) else (joints,)
+    if (len(names) != len(model.wheel_joint_names)
+            or not all(isinstance(n, str) and n for n in names) or len(set(names)) != len(names)):
+        raise ConfigError(f'{source}: joints = {joints!r}: need '
                           f'{len(model.wheel_joint_names)} distinct names, in the order '
                           f'{list(model.wheel_joint_names)}')
     return names

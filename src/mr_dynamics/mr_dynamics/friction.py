@@ -142,5 +142,5 @@ def terrain(name: str) -> Terrain:
     """Return the preset called ``name``; ValueError listing the presets if unknown."""
     try:
         return TERRAINS[name]
-    except KeyError:
+    except (KeyError, TypeError):  # TypeError: not a name at all (a list, a mapping)
         raise ValueError(f'terrain = {name!r}: unknown; valid: {", ".join(TERRAINS)}') from None

@@ -38,7 +38,7 @@ def model_class(kind: str) -> type[Model[Any]]:
     """Return the class of ``kind``; ValueError listing the valid kinds if unknown."""
     try:
         return REGISTRY[kind]
-    except KeyError:
+    except (KeyError, TypeError):  # TypeError: not a name at all (a list, a mapping)
         raise ValueError(f'unknown model kind {kind!r}; valid kinds: {", ".join(KINDS)}') from None
 
 
