@@ -89,3 +89,16 @@ def test_parameters_are_declared_read_only_with_descriptions(in_process, kind):
     result = ros.call(setter, SetParameters.Request(
         parameters=[Parameter('dt', value=0.002).to_parameter_msg()])).results[0]
     assert not result.successful and 'read-only' in result.reason
+
+
+@pytest.mark.parametrize('kind', models.KINDS)
+def test_a_hosted_bridges_bad_input_is_refused_and_the_node_steps_on(in_process, kind):
+    ros, node = start(in_process, kind)
+    before = node.sim.command.tolist()
+    with node.lock:
+        node.apply_input([float('nan')] * len(before))  # what a diverging controller would give
+        if node.sim.velocity_commands:
+            node.apply_wheel_speeds(np.full(len(node.sim.joint_names) + 1, 1.0))
+    assert node.sim.command.tolist() == before and node.sim.velocity_target is None
+    step = ros.client.create_client(Step, f'/{kind}/step')
+    assert ros.call(step, Step.Request(steps=10)).success

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import copy
 import math
+import re
 
 import numpy as np
 import pytest
@@ -290,6 +291,53 @@ def test_dc_motors_with_inductance_are_servoed_to_a_wheel_speed(kind):
     for _ in range(300):  # 15 servo time constants
         assert sim.step(), sim.fault
     assert sim.joint_velocities == pytest.approx(target, rel=0.05)
+
+
+@pytest.mark.parametrize('field, value, message', [
+    ('dt', 1e-10, 'below 1 ns'), ('command_timeout', -1.0, 'command_timeout = -1.0'),
+    ('command_timeout', math.inf, 'command_timeout = inf'),
+    ('command_timeout', math.nan, 'command_timeout = nan'),
+    ('speed_limit', math.nan, 'speed_limit = nan'), ('speed_limit', 0.0, 'speed_limit = 0.0'),
+    ('odometry_every', 0, 'odometry_every = 0'), ('odometry_every', 2.5, 'odometry_every = 2.5'),
+    ('odometry_every', True, 'odometry_every = True'),
+])
+def test_bad_settings_are_refused_naming_the_field(field, value, message):
+    settings = {'dt': 1e-3, field: value}
+    dt = settings.pop('dt')
+    with pytest.raises(ValueError, match=re.escape(message)):
+        Simulation(models.create('diff_drive'), JOINTS, dt, **settings)
+
+
+@pytest.mark.parametrize('joints', ['ab', ('left', 'left')])
+def test_bad_joint_names_are_refused(joints):
+    with pytest.raises(ValueError, match='joint_names'):
+        Simulation(models.create('diff_drive'), joints, 1e-3)
+
+
+@pytest.mark.parametrize('act, message', [
+    (lambda sim: sim.hold([math.nan, 0.0]), 'hold[tau_left] = nan'),
+    (lambda sim: sim.hold([0.1, math.inf]), 'hold[tau_right] = inf'),
+    (lambda sim: sim.hold(None), 'hold: None is not a list of numbers'),
+    (lambda sim: sim.hold(np.zeros((2, 1))), 'not a list of numbers'),
+    (lambda sim: sim.hold([0.1]), 'hold: 1 values'),
+    (lambda sim: sim.hold_velocity([1.0, 1.0, 1.0]), 'velocity command: 3 values'),
+    (lambda sim: sim.hold_velocity([math.nan, 1.0]), 'velocity command[left_wheel_joint] = nan'),
+    (lambda sim: sim.hold_velocity(None), 'velocity command: None'),
+    (lambda sim: sim.teleport(math.nan, 0.0, 0.0, True), 'teleport: pose = [nan'),
+    (lambda sim: sim.teleport(0.0, 0.0, math.inf, False), 'teleport: pose = [0.0, 0.0, inf]'),
+])
+def test_a_bad_command_or_pose_is_refused_and_changes_nothing(act, message):
+    sim = make(command_timeout=10.0)
+    sim.hold([0.2, 0.3])
+    for _ in range(20):
+        sim.step()
+    before = (sim.x.tolist(), sim.command.tolist(), sim.command_time_ns, sim.velocity_target,
+              sim.odometry.pose(), sim.saturated_count)
+    with pytest.raises(ValueError, match=re.escape(message)):
+        act(sim)
+    assert (sim.x.tolist(), sim.command.tolist(), sim.command_time_ns, sim.velocity_target,
+            sim.odometry.pose(), sim.saturated_count) == before
+    assert sim.step() and not sim.fault
 
 
 def test_teleport_resets_odometry_to_the_new_pose():

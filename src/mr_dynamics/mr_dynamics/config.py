@@ -51,6 +51,9 @@ def model_from_parameters(values: Mapping[str, Any], source: str = 'parameters'
     """Build the model from a ``model`` mapping (``kind`` + parameters)."""
     spec = dict(values)
     kind = spec.pop('kind', None)
+    if kind is None:
+        raise ConfigError(f'{source}: model.kind is missing; valid kinds: '
+                          f'{", ".join(models.KINDS)}')
     if not isinstance(kind, str):
         raise ConfigError(f'{source}: model.kind = {kind!r}: need one of '
                           f'{", ".join(models.KINDS)}')
@@ -62,7 +65,7 @@ def model_from_parameters(values: Mapping[str, Any], source: str = 'parameters'
 
 
 def _need_string_keys(mapping: Mapping[Any, Any], where: str) -> None:
-    """ConfigError naming a key of ``mapping`` (or of a mapping in it) that is not a string."""
+    """Refuse (ConfigError) a key of ``mapping``, or of a mapping in it, that is no string."""
     for key, value in mapping.items():
         if not isinstance(key, str):
             raise ConfigError(f'{where}: key {key!r} is not a parameter name')

@@ -56,6 +56,19 @@ class Simulation:
                  speed_limit: float = math.inf, sensors: SensorSpec = SensorSpec()) -> None:
         if not (dt > 0.0 and math.isfinite(dt)):
             raise ValueError(f'dt = {dt!r}: must be a finite number > 0 [s]')
+        if round(dt * 1e9) < 1:
+            raise ValueError(f'dt = {dt!r}: below 1 ns (sim time counts whole nanoseconds)')
+        if not (command_timeout > 0.0 and math.isfinite(command_timeout)):
+            raise ValueError(f'command_timeout = {command_timeout!r}: must be a finite number '
+                             '> 0 [s]')
+        if not speed_limit > 0.0:
+            raise ValueError(f'speed_limit = {speed_limit!r}: must be > 0 (inf: none) '
+                             '[m/s, rad/s]')
+        if isinstance(odometry_every, bool) or not (int(odometry_every) == odometry_every >= 1):
+            raise ValueError(f'odometry_every = {odometry_every!r}: must be a whole number >= 1 '
+                             '[steps]')
+        if isinstance(joint_names, str) or len(set(joint_names)) != len(joint_names):
+            raise ValueError(f'joint_names = {joint_names!r}: need distinct names')
         if timeout_behavior not in TIMEOUT_BEHAVIORS:
             raise ValueError(f'timeout_behavior = {timeout_behavior!r}: must be one of '
                              f'{", ".join(TIMEOUT_BEHAVIORS)}')
@@ -86,7 +99,7 @@ class Simulation:
                                 velocity_servo_gain or None)
         self.velocity_commands = self.servo.full and velocity_servo_gain != 0.0
         #: Steps between encoder-odometry updates (a robot's odometry runs at its control rate).
-        self.odometry_every = max(1, int(odometry_every))
+        self.odometry_every = int(odometry_every)
         self._fault = ''
         self.start_ns = self.step_count = 0
         self._odometry_from = 0  # the step of the odometry's last reading
@@ -184,6 +197,9 @@ class Simulation:
 
     def teleport(self, px: float, py: float, yaw: float, zero_velocity: bool) -> None:
         """Set the true planar pose (and odometry to it), optionally stopping the robot."""
+        if not all(math.isfinite(v) for v in (px, py, yaw)):
+            raise ValueError(f'teleport: pose = {[px, py, yaw]!r}: need 3 finite numbers '
+                             '[x m, y m, yaw rad]')
         x = self.model.with_pose(self.x, px, py, yaw)
         self.x = self.model.zero_velocity(x) if zero_velocity else x
         self._restart_odometry((px, py, yaw))
@@ -277,9 +293,10 @@ class Simulation:
         if not self.velocity_commands:
             raise CommandError(f'velocity command: {self.model.kind} takes none (it needs one '
                                'actuated input per wheel joint, and velocity_servo_gain != 0)')
+        speeds = self._numbers(target, self.command_names(), 'velocity command')
         if self.velocity_target is None:
             self.servo.reset()
-        self.velocity_target = np.array(target, dtype=float)
+        self.velocity_target = np.array(speeds)
         self.command_time_ns = self.time_ns
 
     @property
@@ -425,12 +442,24 @@ class Simulation:
             raise CommandError(f'{where} = {value!r}: not a finite number')
         return number
 
+    def _numbers(self, values: Any, names: Sequence[str], source: str) -> list[float]:
+        """Return ``values`` as floats, one finite number per name; CommandError if not."""
+        try:
+            fast = isinstance(values, np.ndarray) and values.dtype == float and values.ndim == 1
+            numbers: list[float] = values.tolist() if fast else [float(v) for v in values]
+        except (TypeError, ValueError) as err:
+            raise CommandError(f'{source}: {values!r} is not a list of numbers ({err})') from None
+        if len(numbers) != len(names):
+            raise CommandError(f'{source}: {len(numbers)} values, {self.model.kind} takes '
+                               f'{len(names)} ({", ".join(names)})')
+        for name, number in zip(names, numbers):
+            if not math.isfinite(number):
+                raise CommandError(f'{source}[{name}] = {number!r}: not a finite number')
+        return numbers
+
     def hold(self, u: FloatArray | Sequence[float], stamp_ns: int | None = None) -> int:
         """Hold ``u`` (saturated at the input limits) from now; returns how many were clipped."""
-        values = u.tolist() if isinstance(u, np.ndarray) else [float(v) for v in u]
-        if len(values) != len(self._low):
-            raise CommandError(f'hold: {len(values)} values, {self.model.kind} takes '
-                               f'{len(self._low)} ({", ".join(self.model.input_names)})')
+        values = self._numbers(u, self.model.input_names, 'hold')
         clipped = [min(max(v, low), high) for v, low, high in zip(values, self._low, self._high)]
         count = sum(1 for c, v in zip(clipped, values) if c != v)
         self.saturated_count += count

@@ -503,14 +503,21 @@ class SimulatorNode(Node):
         return self._lock
 
     def apply_input(self, u: Sequence[float]) -> None:
-        """Hold a hosted bridge's input from this step on (lock held)."""
-        clipped = self.sim.hold(u)
+        """Hold a hosted bridge's input from this step on (lock held; a bad one refused)."""
+        try:
+            clipped = self.sim.hold(u)
+        except CommandError as err:
+            self.reject(f'cmd_vel bridge: {err}')
+            return
         self._publish_applied()
         self.count_saturated(clipped)
 
     def apply_wheel_speeds(self, speeds: np.ndarray) -> None:
-        """Servo the wheels to a hosted bridge's speeds [rad/s] (lock held)."""
-        self.sim.hold_velocity(speeds)
+        """Servo the wheels to a hosted bridge's speeds [rad/s] (lock held; bad ones refused)."""
+        try:
+            self.sim.hold_velocity(speeds)
+        except CommandError as err:
+            self.reject(f'cmd_vel bridge: {err}')
 
     def companions(self) -> list[Node]:
         """Other nodes of this process, for the executor (a hosted bridge)."""
