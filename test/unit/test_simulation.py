@@ -340,6 +340,27 @@ def test_a_bad_command_or_pose_is_refused_and_changes_nothing(act, message):
     assert sim.step() and not sim.fault
 
 
+@pytest.mark.parametrize('kind', models.KINDS)
+def test_a_kind_with_a_fault_condition_declares_it(kind):
+    overrides = models.model_class(kind).fault is not models.Model.fault
+    assert models.model_class(kind).has_fault_condition == overrides
+
+
+@pytest.mark.parametrize('every', [1, 20, 1000])
+def test_a_fall_stops_the_step_it_happens_at_whatever_the_odometry_rate(every):
+    model = models.create('one_wheel')
+    sim = Simulation(model, model.wheel_joint_names, 1e-3, command_timeout=10.0,
+                     odometry_every=every)
+    x, lean = sim.x.copy(), model.state_names.index('lean')
+    x[lean] = 0.05  # falls over in about a second
+    sim.x = x
+    sim.hold(np.zeros(2))
+    while sim.step():
+        assert sim.step_count < 20_000, 'it did not fall'
+    assert 'fallen' in sim.fault
+    assert math.radians(80.0) <= abs(sim.x[lean]) < math.radians(81.0)  # the first step past
+
+
 def test_teleport_resets_odometry_to_the_new_pose():
     sim = make(command_timeout=10.0)
     sim.hold(np.array([0.2, 0.2]))

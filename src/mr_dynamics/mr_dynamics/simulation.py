@@ -312,14 +312,14 @@ class Simulation:
     def _stepper(self) -> Callable[[], bool]:
         """Build :attr:`step` with this simulation's stepper, dt and odometry period bound."""
         advance, dt, every = self._advance, self.dt, self.odometry_every
-        odometry_update = self._odometry_update
+        odometry_update, falls = self._odometry_update, self.model.has_fault_condition
 
         def step() -> bool:
             """
             Advance one step; False once in a fault (``fault`` says why).
 
-            Non-finite results are not kept; the physical speed bound and the model's own
-            fault (a robot that fell) are checked at the odometry rate.
+            Non-finite results are not kept; the model's own fault (a robot that fell) is
+            checked after every step, the physical speed bound at the odometry rate.
             """
             count = self.step_count
             if count <= self._fresh_until:  # the common case: a fresh held command, no fault
@@ -341,11 +341,18 @@ class Simulation:
                 return False
             self._state, self._x_array = x, None
             self.step_count = count = count + 1
-            if count % every:
-                return True  # faults are found at the odometry rate
+            if count % every:  # the speed bound is checked at the odometry rate
+                return not (falls and self._model_fault(x))
             odometry_update()
             return not self._fault
         return step
+
+    def _model_fault(self, state: list[float]) -> bool:
+        """Take the model's fault at ``state`` (a fall), if it has one; say whether it has."""
+        reason = self.model.fault(state)
+        if reason:
+            self.fault = reason
+        return bool(reason)
 
     def _refuse_diverged(self, err: Exception, count: int) -> bool:
         """Fault: step ``count`` + 1 could not be computed (``err``: a math error); False."""
@@ -387,9 +394,8 @@ class Simulation:
         self._read_sensors(angles)
         if self.speed_limit < math.inf:
             self._check_speed()
-        reason = self._fault or self.model.fault(state)
-        if reason:
-            self.fault = reason
+        if self.model.has_fault_condition and not self._fault:
+            self._model_fault(state)
 
     def _check_speed(self) -> None:
         """Fault when a twist component exceeds ``speed_limit`` (a diverging integration)."""

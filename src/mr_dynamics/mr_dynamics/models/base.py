@@ -236,6 +236,9 @@ class Model(Generic[P]):
     odometry_yaw_from_gyro: ClassVar[bool] = False
     #: Upright is unstable: a controller must balance the robot all the time (one_wheel).
     balancing: ClassVar[bool] = False
+    #: :meth:`fault` can report a state the model cannot go on from (a fall): a simulation
+    #: checks it after every step, so that no step runs past it into the singularity.
+    has_fault_condition: ClassVar[bool] = False
     #: ``f_list`` is the kind's own list arithmetic (cheaper than arrays for small states);
     #: otherwise the integrators step ``f`` on arrays.
     list_dynamics: ClassVar[bool] = False

@@ -143,6 +143,7 @@ class OneWheel(ClosureDynamics, Model[OneWheelParams]):
     wheel_angle_indices = (SPIN, ROTOR)  # (disk angle ψ, rotor angle β) [rad], unwrapped
     planar = False
     balancing = True
+    has_fault_condition = True
     list_dynamics = True
     odometry_yaw_from_gyro = True
 
