@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 
 import numpy as np
 import pytest
@@ -283,3 +284,14 @@ def test_a_groups_bridge_ticks_are_each_robots_own():
     last = np.array(commanded).sum(axis=0)
     assert last[2] == 900 and last[0] < 900 and last[1] < last[0]  # the stale ones stopped
     assert np.abs(x[3:5, :2]).max() < 1e-3 and abs(x[3, 2] - targets[0, 2]) < 0.01
+
+
+@pytest.mark.parametrize('field, value, named', [
+    ('odometry_every', 0, 'odometry_every = 0'), ('odometry_every', -1, 'odometry_every = -1'),
+    ('command_timeout', math.inf, 'command_timeout = inf'), ('dt', 1e-10, 'below 1 ns'),
+    ('dt', 0.0, 'dt = 0.0'), ('method', 'rk5', "method = 'rk5'"),
+    ('timeout_behavior', 'stop', "timeout_behavior = 'stop'"),
+])
+def test_bad_fleet_settings_are_refused_naming_the_field(field, value, named):
+    with pytest.raises(ValueError, match=re.escape(named)):
+        fleet.FleetSettings(**{field: value})

@@ -5,6 +5,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -112,3 +113,20 @@ def test_quantised_odometry_drifts_by_no_more_than_the_ticks_allow():
 def test_bad_sensor_values_are_refused_by_name(field, value):
     with pytest.raises(ValueError, match=field):
         SensorSpec(**{field: value})
+
+
+@pytest.mark.parametrize('fields, named', [
+    ({'encoder_resolution': math.nan}, 'encoder_resolution = nan'),
+    ({'encoder_resolution': 2.5}, 'encoder_resolution = 2.5'),
+    ({'encoder_resolution': True}, 'encoder_resolution = True'),
+    ({'encoder_resolution': '100'}, "encoder_resolution = '100'"),
+    ({'encoder_resolution': -1}, 'encoder_resolution = -1'),
+    ({'joint_velocity_noise': '0.1'}, "joint_velocity_noise = '0.1'"),
+    ({'odometry_twist_noise': 0.1}, 'odometry_twist_noise = 0.1'),
+    ({'odometry_twist_noise': (0.1, 0.1, 0.1)}, 'need 2 numbers'),
+    ({'odometry_twist_noise': (0.1, math.inf)}, 'odometry_twist_noise = inf'),
+    ({'seed': -1}, 'seed = -1'), ({'seed': 1.5}, 'seed = 1.5'),
+])
+def test_a_bad_sensor_spec_is_refused_naming_the_field(fields, named):
+    with pytest.raises(ValueError, match=re.escape(named)):
+        SensorSpec(**fields)

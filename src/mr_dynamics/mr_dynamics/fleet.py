@@ -38,11 +38,11 @@ import urllib.parse
 import numpy as np
 import yaml
 
-from . import config, stability
+from . import config, integrators, stability
 from .batch import Batch
 from .models.base import FloatArray, Model
 from .sensors import SensorSpec
-from .simulation import Simulation, TIMEOUT_BEHAVIORS
+from .simulation import check_timing, Simulation
 
 #: A robot name: also its namespace and TF prefix, so a plain ROS name token.
 ROBOT_NAME = re.compile(r'^[A-Za-z][A-Za-z0-9_]*$')
@@ -220,6 +220,11 @@ class FleetSettings:
     odometry_every: int = 10
     sensors: SensorSpec = SensorSpec()
 
+    def __post_init__(self) -> None:
+        """Refuse a bad value, naming the field (as a Simulation would)."""
+        check_timing(self.dt, self.command_timeout, self.odometry_every, self.timeout_behavior)
+        integrators.stepper(self.method)  # validates the name
+
 
 class _Group:
     """The robots of one kind: their batch, states (columns) and held commands."""
@@ -335,10 +340,7 @@ class Fleet:
 
     def __init__(self, specs: Sequence[RobotSpec], settings: FleetSettings = FleetSettings()
                  ) -> None:
-        if settings.timeout_behavior not in TIMEOUT_BEHAVIORS:
-            raise ValueError(f'timeout_behavior = {settings.timeout_behavior!r}: must be one '
-                             f'of {", ".join(TIMEOUT_BEHAVIORS)}')
-        self.settings = settings
+        self.settings = settings  # valid: FleetSettings refuses bad values
         self.names: tuple[str, ...] = tuple(s.name for s in specs)
         #: The robots added after the start (:meth:`add`), in the order they came.
         self.spawned: list[str] = []

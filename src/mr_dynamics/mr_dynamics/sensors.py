@@ -32,13 +32,27 @@ class SensorSpec:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        """Refuse negative or non-finite values, naming the field."""
-        if self.encoder_resolution < 0:
-            raise ValueError(f'encoder_resolution = {self.encoder_resolution!r}: must be >= 0')
+        """Refuse negative, non-finite or ill-typed values, naming the field."""
+        if not _whole(self.encoder_resolution):
+            raise ValueError(f'encoder_resolution = {self.encoder_resolution!r}: must be a '
+                             'whole number >= 0 [ticks per revolution]')
+        if not _whole(self.seed):
+            raise ValueError(f'seed = {self.seed!r}: must be a whole number >= 0')
+        twist = self.odometry_twist_noise
+        if not (isinstance(twist, (tuple, list)) and len(twist) == 2):
+            raise ValueError(f'odometry_twist_noise = {twist!r}: need 2 numbers (linear [m/s], '
+                             'angular [rad/s])')
         for name, value in (('joint_velocity_noise', self.joint_velocity_noise),
-                            *(('odometry_twist_noise', v) for v in self.odometry_twist_noise)):
-            if not (math.isfinite(value) and value >= 0.0):
+                            *(('odometry_twist_noise', v) for v in twist)):
+            if not (isinstance(value, (int, float)) and not isinstance(value, bool)
+                    and math.isfinite(value) and value >= 0.0):
                 raise ValueError(f'{name} = {value!r}: must be a finite number >= 0')
+
+
+def _whole(value: object) -> bool:
+    """Whether ``value`` is a whole number >= 0 (an int, not a bool)."""
+    return bool(isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+                and value >= 0)
 
 
 class Sensors:

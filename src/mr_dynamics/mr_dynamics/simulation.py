@@ -32,6 +32,26 @@ class CommandError(ValueError):
 TIMEOUT_BEHAVIORS = ('brake', 'coast')
 
 
+def check_timing(dt: float, command_timeout: float, odometry_every: int,
+                 timeout_behavior: str) -> None:
+    """Refuse a bad step [s], command timeout [s], odometry period [steps] or timeout behaviour."""
+    if not (isinstance(dt, (int, float)) and dt > 0.0 and math.isfinite(dt)):
+        raise ValueError(f'dt = {dt!r}: must be a finite number > 0 [s]')
+    if round(dt * 1e9) < 1:
+        raise ValueError(f'dt = {dt!r}: below 1 ns (sim time counts whole nanoseconds)')
+    if not (isinstance(command_timeout, (int, float)) and command_timeout > 0.0
+            and math.isfinite(command_timeout)):
+        raise ValueError(f'command_timeout = {command_timeout!r}: must be a finite number > 0 '
+                         '[s]')
+    if isinstance(odometry_every, bool) or not isinstance(odometry_every, (int, float)) or \
+            not (int(odometry_every) == odometry_every >= 1):
+        raise ValueError(f'odometry_every = {odometry_every!r}: must be a whole number >= 1 '
+                         '[steps]')
+    if timeout_behavior not in TIMEOUT_BEHAVIORS:
+        raise ValueError(f'timeout_behavior = {timeout_behavior!r}: must be one of '
+                         f'{", ".join(TIMEOUT_BEHAVIORS)}')
+
+
 class Simulation:
     """
     State, clock and command of one simulated robot.
@@ -54,24 +74,12 @@ class Simulation:
                  timeout_behavior: str = 'brake',
                  velocity_servo_time_constant: float = DEFAULT_TIME_CONSTANT,
                  speed_limit: float = math.inf, sensors: SensorSpec = SensorSpec()) -> None:
-        if not (dt > 0.0 and math.isfinite(dt)):
-            raise ValueError(f'dt = {dt!r}: must be a finite number > 0 [s]')
-        if round(dt * 1e9) < 1:
-            raise ValueError(f'dt = {dt!r}: below 1 ns (sim time counts whole nanoseconds)')
-        if not (command_timeout > 0.0 and math.isfinite(command_timeout)):
-            raise ValueError(f'command_timeout = {command_timeout!r}: must be a finite number '
-                             '> 0 [s]')
+        check_timing(dt, command_timeout, odometry_every, timeout_behavior)
         if not speed_limit > 0.0:
             raise ValueError(f'speed_limit = {speed_limit!r}: must be > 0 (inf: none) '
                              '[m/s, rad/s]')
-        if isinstance(odometry_every, bool) or not (int(odometry_every) == odometry_every >= 1):
-            raise ValueError(f'odometry_every = {odometry_every!r}: must be a whole number >= 1 '
-                             '[steps]')
         if isinstance(joint_names, str) or len(set(joint_names)) != len(joint_names):
             raise ValueError(f'joint_names = {joint_names!r}: need distinct names')
-        if timeout_behavior not in TIMEOUT_BEHAVIORS:
-            raise ValueError(f'timeout_behavior = {timeout_behavior!r}: must be one of '
-                             f'{", ".join(TIMEOUT_BEHAVIORS)}')
         if not all(math.isfinite(v) for v in initial_pose) or len(initial_pose) != 3:
             raise ValueError(f'initial_pose = {list(initial_pose)!r}: need 3 finite numbers '
                              '[x m, y m, yaw rad]')
