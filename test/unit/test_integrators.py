@@ -5,6 +5,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -151,6 +152,24 @@ def test_a_step_that_cannot_be_computed_is_refused_naming_it():
     with pytest.raises(ValueError, match=r'first_order: step \d+ \(from t = 0\.0\d+ s\) '
                                          r'cannot be computed \(math domain error\)'):
         integrators.simulate(robot, robot.default_state(), np.array([0.0, 1.0]), 1e-3, 1.0)
+
+
+@pytest.mark.parametrize('kind', models.KINDS)
+def test_simulate_refuses_bad_inputs_naming_them(kind):
+    robot = models.create(kind)
+    x0, m = robot.default_state(), len(robot.input_names)
+    bad = [(np.zeros(m + 1), f'u = {[0.0] * (m + 1)!r}'), (np.zeros(m - 1), 'u = '),
+           (np.full(m, math.nan), 'finite inputs'), (0.0, 'u = 0.0'),
+           (lambda t, x: np.zeros(m + 1), 'u(0 s, x) = ')]
+    for u, named in bad:
+        with pytest.raises(ValueError, match=re.escape(named)):
+            integrators.simulate(robot, x0, u, 1e-3, 0.01)
+    for t_end in (math.inf, math.nan, -1.0):
+        with pytest.raises(ValueError, match='t_end'):
+            integrators.simulate(robot, x0, np.zeros(m), 1e-3, t_end)
+    x0[0] = math.nan
+    with pytest.raises(ValueError, match='x0 = '):
+        integrators.simulate(robot, x0, np.zeros(m), 1e-3, 0.01)
 
 
 def test_a_fused_stepper_follows_a_changed_step_size():

@@ -155,6 +155,16 @@ def step(model: Model[Any] | Callable[[FloatArray, FloatArray], FloatArray], x: 
     return stepper(method)(model, np.asarray(x, dtype=float), np.asarray(u, dtype=float), dt)
 
 
+def _inputs(model: Model[Any], u: Any, name: str) -> list[float]:
+    """Return ``u`` as the model's finite inputs; ValueError naming ``name`` if it is not."""
+    values = np.asarray(u, dtype=float)
+    if values.shape != (len(model.input_names),) or not np.all(np.isfinite(values)):
+        raise ValueError(f'{name} = {values.tolist()!r}: {model.kind} needs '
+                         f'{len(model.input_names)} finite inputs {model.input_names}')
+    inputs: list[float] = values.tolist()
+    return inputs
+
+
 def simulate(model: Model[Any], x0: FloatArray, u: Union[FloatArray, InputFunction], dt: float,
              t_end: float, method: str = 'rk4') -> tuple[FloatArray, FloatArray]:
     """
@@ -169,14 +179,16 @@ def simulate(model: Model[Any], x0: FloatArray, u: Union[FloatArray, InputFuncti
     """
     if not dt > 0.0 or not math.isfinite(dt):
         raise ValueError(f'dt = {dt!r}: must be a finite number > 0 [s]')
+    if not (isinstance(t_end, (int, float)) and 0.0 <= t_end < math.inf):
+        raise ValueError(f't_end = {t_end!r}: must be a finite number >= 0 [s]')
     n = int(round(t_end / dt))
-    if n < 0:
-        raise ValueError(f't_end = {t_end!r}: must be >= 0 [s]')
     advance = list_stepper(model, method, wrap=True)
     start = np.asarray(x0, dtype=float)
     if start.shape != (len(model.state_names),):
         raise ValueError(f'x0 has shape {start.shape}; {model.kind} has '
                          f'{len(model.state_names)} states {model.state_names}')
+    if not np.all(np.isfinite(start)):
+        raise ValueError(f'x0 = {start.tolist()!r}: the states must be finite')
     t = np.arange(n + 1, dtype=float) * dt
     x = start.tolist()
     flat = list(x)  # one flat list of floats: no container per step for the collector to scan
@@ -184,10 +196,10 @@ def simulate(model: Model[Any], x0: FloatArray, u: Union[FloatArray, InputFuncti
     try:
         if callable(u):
             for k in range(n):
-                x = advance(x, np.asarray(u(t[k], np.array(x)), dtype=float).tolist(), dt)
+                x = advance(x, _inputs(model, u(t[k], np.array(x)), f'u({t[k]:g} s, x)'), dt)
                 extend(x)
         else:
-            held = np.asarray(u, dtype=float).tolist()
+            held = _inputs(model, u, 'u')
             for _ in range(n):
                 x = advance(x, held, dt)
                 extend(x)
