@@ -314,6 +314,19 @@ def test_bad_input_is_named():
         identification.fit(motor_robot(), [record], fit=('motor.torque_constant',))
     with pytest.raises(ValueError, match='window = -1'):
         identification.fit(torque_robot(), [record], window=-1)
+    with pytest.raises(ValueError, match='at least one sample per window'):  # not 15 GiB
+        identification.fit(torque_robot(), [record], window=1e-9)
+    in_ns = Record(t * 1e9, np.zeros((5, 2)), np.zeros((5, 2)))
+    with pytest.raises(ValueError, match='are the times in seconds'):
+        identification.fit(torque_robot(), [in_ns])
+
+
+def test_a_record_without_motion_identifies_nothing_and_says_so():
+    t = np.linspace(0.0, 2.0, 2001)
+    still = Record(t, np.zeros((t.size, 2)), np.zeros((t.size, 2)), name='still')
+    result = identification.fit(torque_robot(), [still], refine=False)
+    assert result.estimates and set(result.not_identifiable) == set(result.estimates)
+    assert all('not excited' in e.reason for e in result.estimates.values())
 
 
 # --- a DC robot with its driver's readings ---------------------------------------------------

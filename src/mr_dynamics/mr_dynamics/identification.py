@@ -427,6 +427,10 @@ def _model_inputs(model: Model[Any], record: Record, inputs: str) -> FloatArray:
 
 def _windows(t: FloatArray, window: float) -> tuple[IntArray, IntArray]:
     """Consecutive windows of about ``window`` [s]: first and last sample of each."""
+    if not (window > 0.0 and (t[-1] - t[0]) / window < t.size):
+        raise ValueError(f'window = {window!r} s: must be > 0 and leave at least one sample per '
+                         f'window ({t.size} samples over {t[-1] - t[0]:.6g} s: are the times '
+                         'in seconds?)')
     edges = np.unique(np.searchsorted(t, t[0] + window * np.arange(
         0.0, math.floor((t[-1] - t[0]) / window) + 1.0) - 1e-9 * window))
     edges = edges[edges < t.size]
@@ -765,7 +769,7 @@ def _unidentifiable(problem: _Problem, measured: Sequence[_Data], simulated: Seq
     coefficients = problem.coefficients(stage.values)
     size = {n: float(np.linalg.norm(weights * cols_s[n])) * max(
         abs(coefficients[n]), abs(base_coefficients[n])) for n in names}
-    largest = max([float(np.linalg.norm(weights * known_s))] + list(size.values()))
+    largest = max([float(np.linalg.norm(weights * known_s))] + list(size.values())) or 1.0
     coefficient_reasons: dict[str, str] = {}
     for n in names:
         measured_norm = float(np.linalg.norm(weights * cols_m[n]))
