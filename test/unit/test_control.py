@@ -206,3 +206,12 @@ def test_reachable_velocity_is_the_steady_speed_at_the_input_limits():
         reachable_velocity(car, 0) * math.tan(0.4) / 0.26, rel=1e-6)
     strafe = models.create('mecanum4', actuator='dc_motor')
     assert 0.5 < reachable_velocity(strafe, 1) < 1.0  # the motors' no-load 1 m/s, less losses
+
+
+def test_a_nan_target_is_refused_and_the_reference_is_unchanged():
+    reference = TwistReference([AxisLimits(max_velocity=1.0, max_acceleration=2.0)] * 3)
+    reference.update([0.5, 0.0, 0.2], 0.01)
+    before = (list(reference.value), list(reference.rate))
+    with pytest.raises(ValueError, match=r'target = \[0\.5, nan, 0\.2\]'):
+        reference.update([0.5, math.nan, 0.2], 0.01)
+    assert (reference.value, reference.rate) == before

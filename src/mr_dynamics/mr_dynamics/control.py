@@ -101,7 +101,14 @@ class TwistReference:
         self.rate = [0.0, 0.0, 0.0]
 
     def update(self, target: Sequence[float], dt: float) -> None:
-        """Advance ``dt`` [s] toward ``target``; ``rate`` is the feed-forward d(ref)/dt."""
+        """
+        Advance ``dt`` [s] toward ``target``; ``rate`` is the feed-forward d(ref)/dt.
+
+        ValueError for a NaN in ``target``, the reference unchanged (it would ramp at full
+        acceleration forever).
+        """
+        if any(map(math.isnan, target)):
+            raise ValueError(f'target = {list(target)!r}: not a number in it [m/s, rad/s]')
         value, rate = self.value, self.rate
         for i, ((low, high, acceleration, deceleration), goal, current) in enumerate(
                 zip(self._bounds, target, value)):
