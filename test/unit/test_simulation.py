@@ -325,6 +325,7 @@ def test_bad_joint_names_are_refused(joints):
     (lambda sim: sim.hold_velocity(None), 'velocity command: None'),
     (lambda sim: sim.teleport(math.nan, 0.0, 0.0, True), 'teleport: pose = [nan'),
     (lambda sim: sim.teleport(0.0, 0.0, math.inf, False), 'teleport: pose = [0.0, 0.0, inf]'),
+    (lambda sim: setattr(sim, 'x', np.zeros(3)), 'x = [0.0, 0.0, 0.0]: diff_drive has 7'),
 ])
 def test_a_bad_command_or_pose_is_refused_and_changes_nothing(act, message):
     sim = make(command_timeout=10.0)

@@ -148,7 +148,11 @@ class Simulation:
 
     @x.setter
     def x(self, value: FloatArray) -> None:
-        self._state = [float(v) for v in value]
+        state = [float(v) for v in value]  # a non-finite one faults at the next step
+        if len(state) != len(self.model.state_names):
+            raise ValueError(f'x = {state!r}: {self.model.kind} has '
+                             f'{len(self.model.state_names)} states {self.model.state_names}')
+        self._state = state
         self._x_array = None
 
     @property
