@@ -324,7 +324,7 @@ class Simulation:
     def _stepper(self) -> Callable[[], bool]:
         """Build :attr:`step` with this simulation's stepper, dt and odometry period bound."""
         advance, dt, every = self._advance, self.dt, self.odometry_every
-        odometry_update, falls = self._odometry_update, self.model.has_fault_condition
+        odometry_update = self._odometry_update
 
         def step() -> bool:
             """
@@ -354,10 +354,17 @@ class Simulation:
             self._state, self._x_array = x, None
             self.step_count = count = count + 1
             if count % every:  # the speed bound is checked at the odometry rate
-                return not (falls and self._model_fault(x))
+                return True
             odometry_update()
             return not self._fault
-        return step
+
+        if not self.model.has_fault_condition:
+            return step
+
+        def step_to_a_fall() -> bool:
+            """Advance one step as :attr:`step` does; a fall is found at the step it happens."""
+            return step() and not self._model_fault(self._state)
+        return step_to_a_fall
 
     def _model_fault(self, state: list[float]) -> bool:
         """Take the model's fault at ``state`` (a fall), if it has one; say whether it has."""
