@@ -28,6 +28,8 @@ from ..ros.runner import run
 ABSURD = 1e3  # |cmd_vel| components beyond this [m/s, rad/s] are rejected as garbage
 STOPPED = 1e-3  # below this |twist| the robot counts as stopped [m/s, rad/s]
 GRAPH_CHECK_PERIOD = 1.0  # cmd_vel publishers' types are checked this often [s, wall time]
+#: The node name rmw gives an endpoint whose node it has not discovered yet.
+UNKNOWN_NODE_NAME = '_NODE_NAME_UNKNOWN_'
 STOP = (0.0, 0.0, 0.0)  # the twist target without a fresh cmd_vel [m/s, m/s, rad/s]
 
 
@@ -205,6 +207,8 @@ class CmdVelBridge(Node):
         """Warn once per publisher of cmd_vel whose message type this bridge ignores."""
         topic = self._cmd_sub.topic_name
         for info in self.get_publishers_info_by_topic(topic):
+            if info.node_name == UNKNOWN_NODE_NAME:
+                continue  # its node not discovered yet: named (and warned about) next second
             node = f'{info.node_namespace.rstrip("/")}/{info.node_name}'
             key = (node, info.topic_type)
             message = bridge.cmd_vel_type_message(topic, node, info.topic_type, self.stamped)
