@@ -375,17 +375,20 @@ class Simulation:
 
     def _refuse_diverged(self, err: Exception, count: int) -> bool:
         """Fault: step ``count`` + 1 could not be computed (``err``: a math error); False."""
-        self.fault = (f'state became non-finite at step {count + 1} '
-                      f'(t = {self.time_ns / 1e9:.3f} s): the step failed ({err})')
+        self._fault_non_finite(count, f'the step failed ({err})')
         return False
 
     def _refuse_non_finite(self, x: list[float], count: int) -> bool:
         """Say whether a value of ``x`` (after step ``count``) is not finite; fault if so."""
         bad = [n for n, v in zip(self.model.state_names, x) if not math.isfinite(v)]
         if bad:
-            self.fault = (f'state became non-finite at step {count + 1} '
-                          f'(t = {self.time_ns / 1e9:.3f} s): {", ".join(bad)}')
+            self._fault_non_finite(count, ', '.join(bad))
         return bool(bad)
+
+    def _fault_non_finite(self, count: int, detail: str) -> None:
+        """Fault: the state after step ``count`` is not finite (``detail``: which, or why)."""
+        self.fault = (f'state became non-finite at step {count + 1} '
+                      f'(t = {self.time_ns / 1e9:.3f} s): {detail}')
 
     def take_state(self, state: list[float], step_count: int) -> None:
         """
