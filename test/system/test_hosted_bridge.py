@@ -68,6 +68,17 @@ class Run:
         first = spin_until(self.node, commanded, timeout=20.0)
         spin_until(self.node, lambda: ns_of(self.truth.last.header.stamp) >=
                    first + (COMPARED_MS + 10) * MS, timeout=30.0)
+        # A fast run's messages can overtake a lost one's reliable repair: wait for the end
+        # of the compared window itself.
+        seen = [0]  # messages looked at so far
+
+        def window_end_arrived() -> bool:
+            messages, low = self.truth.messages, first + (COMPARED_MS - 50) * MS
+            found = any(low <= ns_of(m.header.stamp) <= first + COMPARED_MS * MS
+                        for m in messages[seen[0]:])
+            seen[0] = len(messages)
+            return found
+        spin_until(self.node, window_end_arrived, timeout=30.0)
         return first
 
     def trajectory(self, first_ns: int) -> dict[int, tuple[float, ...]]:

@@ -25,6 +25,7 @@ default is the quasi-static L = 0.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from typing import Callable, cast, Sequence
 
@@ -130,6 +131,11 @@ class TorqueActuator:
         self.reflected_inertia = params.reflected_inertia
         self.input_limit = params.effort_limit
 
+    @functools.cached_property
+    def _torque(self) -> WheelTorque:
+        """:meth:`wheel_torque_function`, built once (the parameters never change)."""
+        return self.wheel_torque_function()
+
     def wheel_torque_function(self) -> WheelTorque:
         """Return ``torque(u_i, w_i)``: the input saturated at ``effort_limit``."""
         lim = self.input_limit
@@ -152,7 +158,7 @@ class TorqueActuator:
     def torques(self, u: Sequence[float], w: Sequence[float],
                 s: Sequence[float]) -> tuple[list[float], list[float]]:
         """Wheel torques and actuator-state derivatives (none)."""
-        torque = self.wheel_torque_function()
+        torque = self._torque
         return [torque(ui, wi) for ui, wi in zip(u, w)], []
 
     def inputs_for_torques(self, tau: Sequence[float], w: Sequence[float]) -> list[float]:
@@ -213,6 +219,11 @@ class DCMotorActuator:
         eta = self.params.gear_efficiency
         return eta if current * w >= 0.0 else 1.0 / eta
 
+    @functools.cached_property
+    def _torque(self) -> WheelTorque | None:
+        """:meth:`wheel_torque_function`, built once (the parameters never change)."""
+        return self.wheel_torque_function()
+
     def wheel_torque_function(self) -> WheelTorque | None:
         """
         Return ``torque(u_i, w_i)`` through the quasi-static current; None with current states.
@@ -271,7 +282,7 @@ class DCMotorActuator:
     def torques(self, u: Sequence[float], w: Sequence[float],
                 s: Sequence[float]) -> tuple[list[float], list[float]]:
         """Wheel torques [N·m] and current derivatives [A/s]."""
-        torque = self.wheel_torque_function()
+        torque = self._torque
         if torque is not None:
             return [torque(ui, wi) for ui, wi in zip(u, w)], []
         i = self.currents(u, w, s)

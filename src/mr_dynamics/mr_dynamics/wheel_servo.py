@@ -88,6 +88,7 @@ class WheelServo:
         self._brake_gains = (-self.gains).tolist()
         self._drive_low = self.low[self.inputs].tolist()
         self._drive_high = self.high[self.inputs].tolist()
+        self._drive_is_every_input = self.inputs == list(range(len(model.input_names)))
 
     @property
     def full(self) -> bool:
@@ -115,11 +116,16 @@ class WheelServo:
 
     def brake_inputs(self, x: list[float]) -> list[float]:
         """Return inputs that stop the wheels within the input limits (other inputs zero)."""
+        drive = []  # a loop of conditional expressions: this runs every step of a stale command
+        for gain, low, high, speed in zip(self._brake_gains, self._drive_low, self._drive_high,
+                                          self.model.wheel_speed_list(x)):
+            ui = gain * speed
+            drive.append(low if ui < low else high if ui > high else ui)
+        if self._drive_is_every_input:
+            return drive
         u = [0.0] * len(self.model.input_names)
-        speeds = self.model.wheel_speed_list(x)
-        for i, gain, low, high, speed in zip(self.inputs, self._brake_gains, self._drive_low,
-                                             self._drive_high, speeds):
-            u[i] = min(max(gain * speed, low), high)
+        for i, ui in zip(self.inputs, drive):
+            u[i] = ui
         return u
 
     def _speeds(self, x: FloatArray) -> FloatArray:

@@ -404,6 +404,10 @@ class FleetNode(SimulatorNode):
         self._publish_outputs()
         return True
 
+    def _fast_steps(self, end: float) -> None:
+        """Step the fleet until ``end`` or a fault, an :meth:`_advance` (every robot) at a time."""
+        self._advance_until(end)
+
     def _publish_outputs(self, force: bool = False) -> None:
         """
         Publish /clock when due and the outputs of the robots whose phase this step is.

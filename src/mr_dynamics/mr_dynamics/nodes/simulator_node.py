@@ -836,16 +836,58 @@ class SimulatorNode(Node):
             self.bridge.tick(self.sim.time_ns, self.sim.x,
                              self.sim.step_count % self.publish_every == 0)
         if not self.sim.step():
-            if self.sim.fault and not self._fault_logged:
-                self._fault_logged = True
-                self.get_logger().error(f'integration stopped: {self.sim.fault}; call reset')
-                if self.publish_clock:  # the time it stopped at (a capped clock may lag it)
-                    self._send([(self._pub_clock, self._clock_cdr.encode(self.sim.time_ns))])
+            self._report_stop()
             return False
         self._fault_logged = False
         self._counters['steps'] += 1
         self._publish_outputs()
         return True
+
+    def _report_stop(self) -> None:
+        """Log a step's fault once, with /clock at the time it stopped (a capped one may lag)."""
+        if self.sim.fault and not self._fault_logged:
+            self._fault_logged = True
+            self.get_logger().error(f'integration stopped: {self.sim.fault}; call reset')
+            if self.publish_clock:
+                self._send([(self._pub_clock, self._clock_cdr.encode(self.sim.time_ns))])
+
+    def _advance_until(self, end: float) -> None:
+        """:meth:`_advance` until ``end`` (``time.perf_counter()`` [s]) or a fault."""
+        while self._advance() and time.perf_counter() < end:
+            pass
+
+    def _fast_steps(self, end: float) -> None:
+        """
+        Step until ``end`` (``time.perf_counter()`` [s]) or a fault; call with the lock held.
+
+        The steps of :meth:`_advance`, in a tight loop between the steps that publish (a hosted
+        bridge ticks every step: then one :meth:`_advance` at a time). A pause takes the lock,
+        so none comes in between.
+        """
+        if self.bridge is not None:
+            self._advance_until(end)
+            return
+        sim, step, clock = self.sim, self.sim.step, time.perf_counter
+        every, clock_every = self.publish_every, self.clock_every if self.publish_clock else 0
+        done = 0
+        try:
+            while True:
+                if not step():
+                    self._fault_logged = self._fault_logged and not done
+                    self._report_stop()
+                    return
+                done += 1
+                count = sim.step_count
+                outputs = not count % every
+                clock_due = bool(clock_every) and not count % clock_every and \
+                    self._clock_due(count, False)
+                if outputs or clock_due:
+                    self._publish_step(clock_due, outputs)
+                if clock() >= end:
+                    self._fault_logged = False
+                    return
+        finally:
+            self._counters['steps'] += done
 
     def _raise_priority(self) -> None:
         """
@@ -896,8 +938,8 @@ class SimulatorNode(Node):
         with self._lock:
             self._held = []
             try:
-                while not self.paused and self._advance() and time.perf_counter() < end:
-                    pass
+                if not self.paused:
+                    self._fast_steps(end)
             finally:
                 self._release_held()
                 self._held = None
@@ -955,11 +997,16 @@ class SimulatorNode(Node):
         The step's messages are built first, then published back to back (held for a burst in
         a fast slice): a reader still awake from the first takes the next without a wake-up.
         """
-        sim = self.sim
-        step, t = sim.step_count, sim.time_ns
+        step = self.sim.step_count
         clock = self.publish_clock and self._clock_due(step, force)
-        messages = [(self._pub_clock, self._clock_cdr.encode(t))] if clock else []
         outputs = force or not step % self.publish_every
+        if clock or outputs:
+            self._publish_step(clock, outputs)
+
+    def _publish_step(self, clock: bool, outputs: bool) -> None:
+        """Publish /clock and (or) the outputs at this step, and show them in the view."""
+        t = self.sim.time_ns
+        messages = [(self._pub_clock, self._clock_cdr.encode(t))] if clock else []
         if outputs:
             messages += self._output_messages()
         if messages:
@@ -968,8 +1015,9 @@ class SimulatorNode(Node):
             self._log_view(messages, t)
 
     def _log_view(self, messages: list[tuple[Any, bytes]], t: int) -> None:
-        """Hand the view this step's messages, the path trail when due and the sim time."""
-        self._log_messages(messages, t)
+        """Hand the view this step's messages (if a client watches), the trail and the time."""
+        if self.view.watched:
+            self._log_messages(messages, t)
         if self._path_due_now(0, t):
             for robot in self._robot_views.values():  # the one robot
                 self._log_path(robot, t, self.sim)
