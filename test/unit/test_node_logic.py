@@ -4,6 +4,9 @@
 
 from __future__ import annotations
 
+import threading
+import time
+
 import numpy as np
 import pytest
 
@@ -95,6 +98,25 @@ def test_realtime_pacer_counts_overruns_and_reanchors_far_behind():
     deadline = pacer.next_deadline()
     pacer.sleep_after(deadline, deadline + 1.0)  # suspended for a second
     assert pacer.overruns == 2 and pacer.next_deadline() == pytest.approx(deadline + 1.001)
+
+
+def test_waited_lock_says_when_another_thread_waits_and_hands_over():
+    lock = pacing.WaitedLock()
+    order: list[str] = []
+    with lock:
+        with lock:  # re-entrant
+            assert not lock.waited
+        waiter = threading.Thread(target=lambda: (lock.__enter__(), order.append('waiter'),
+                                                  lock.__exit__(None, None, None)))
+        waiter.start()
+        deadline = time.monotonic() + 5.0
+        while not lock.waited and time.monotonic() < deadline:
+            time.sleep(0.001)
+        assert lock.waited and not order  # it waits, and has not got in
+        order.append('holder')
+    waiter.join(5.0)
+    assert order == ['holder', 'waiter'] and not lock.waited
+
 
 
 @pytest.mark.parametrize('steps, paused, busy, fragment', [

@@ -1,16 +1,53 @@
 # Copyright 2026 mr_dynamics developers
 # SPDX-License-Identifier: Apache-2.0
-"""When to take the next step: real-time deadlines and following another /clock (no ROS)."""
+"""
+When to take the next step: real-time deadlines, following another /clock (no ROS).
+
+And when to let other threads in: the loop's lock says whether a thread waits for it.
+"""
 
 from __future__ import annotations
 
 import dataclasses
+import threading
+from typing import Any
 
 MAX_STEPS_PER_CALL = 1_000_000
 """Largest step count one ``step`` service call may ask for (1000 s of sim time at 1 ms)."""
 
 STEP_CHUNK = 1000
 """Steps taken between checks for pause, shutdown and other callbacks in a long step call."""
+
+
+class WaitedLock:
+    """
+    A re-entrant lock (``with lock:``) that tells whether another thread waits for it.
+
+    A loop that holds it a slice at a time yields between slices (``time.sleep(0)``, 70 µs of
+    wall time here, more on a busy core) only when :attr:`waited`: a waiting thread is seen
+    once its non-blocking try failed, so at worst one slice later than at once.
+    """
+
+    def __init__(self) -> None:
+        self._lock = threading.RLock()
+        self._waiting: list[None] = []  # an entry per waiting thread (append, pop: atomic)
+
+    @property
+    def waited(self) -> bool:
+        """Whether a thread waits for the lock now."""
+        return bool(self._waiting)
+
+    def __enter__(self) -> WaitedLock:
+        if not self._lock.acquire(blocking=False):
+            self._waiting.append(None)
+            try:
+                self._lock.acquire()
+            finally:
+                self._waiting.pop()
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self._lock.release()
 
 
 class RealtimePacer:

@@ -99,7 +99,7 @@ class SimulatorNode(Node):
         """``node_options`` go to rclpy's Node (e.g. ``context``, ``parameter_overrides``)."""
         super().__init__('simulator', automatically_declare_parameters_from_overrides=True,
                          **node_options)
-        self._lock = threading.RLock()
+        self._lock = pacing.WaitedLock()
         self._throttle = Throttle(1.0)
         self._fault_logged = False
         self._stop = threading.Event()
@@ -128,6 +128,8 @@ class SimulatorNode(Node):
         # In a fast slice: the messages made and not yet published, and how many publish steps
         # made them (None outside a slice: messages go out at once).
         self._held: list[tuple[Any, bytes]] | None = None
+        #: In a fast slice: per publisher, whether DDS has a subscriber (None: ask each time).
+        self._subscribed: dict[Any, bool] | None = None
         self._bursts = 0
         # With a SCHED_FIFO loop, real-time steps' messages go out from a publishing thread
         # without the interpreter lock: a send waiting on a consumer never delays a step.
@@ -498,7 +500,7 @@ class SimulatorNode(Node):
             self.view.log(robot.path_topic, robot.trail.cdr(t), t)
 
     @property
-    def lock(self) -> threading.RLock:
+    def lock(self) -> pacing.WaitedLock:
         """Return the lock the loop holds while stepping (a hosted bridge takes it too)."""
         return self._lock
 
@@ -927,23 +929,25 @@ class SimulatorNode(Node):
 
     def _run_fast_slice(self) -> None:
         """
-        Step as fast as possible for ``FAST_SLICE`` of wall time, then let other threads in.
+        Step as fast as possible for ``FAST_SLICE`` of wall time, then let a waiting thread in.
 
         Each hand-over of the interpreter to another thread costs far more than a step, so
-        the services wait at most one slice. The slice's messages go out in order, in bursts
+        the services wait at most one slice (two, if they came in as it ended); with none
+        waiting the next slice follows at once. The slice's messages go out in order, in bursts
         of at most ``FAST_BURST`` publish steps (a /clock ends one), and all of them before
         the slice ends: before a service, a pause or a fault report sees the state.
         """
         end = time.perf_counter() + FAST_SLICE
         with self._lock:
-            self._held = []
+            self._held, self._subscribed = [], {}
             try:
                 if not self.paused:
                     self._fast_steps(end)
             finally:
                 self._release_held()
-                self._held = None
-        time.sleep(0)
+                self._held = self._subscribed = None
+        if self._lock.waited:  # a command, a service or the diagnostics: let it in
+            time.sleep(0)
 
     def _follow_clock(self) -> None:
         """Step up to the latest /clock received (never past it); wait when none comes."""
@@ -1110,9 +1114,20 @@ class SimulatorNode(Node):
             return []
         return self._joint_tf.rotating_transforms(self.sim.joint_positions.tolist())
 
-    @staticmethod
-    def _listened(publisher: Any) -> bool:
-        return publisher.get_subscription_count() > 0
+    def _listened(self, publisher: Any) -> bool:
+        """
+        Whether DDS has a subscriber to ``publisher``'s topic.
+
+        Asked once per fast slice (a call takes 0.6 µs, and fast mode builds 5000 messages a
+        second): a subscriber that comes or goes is seen at the next slice, 5 ms later.
+        """
+        known = self._subscribed
+        if known is None:
+            return bool(publisher.get_subscription_count() > 0)
+        listened = known.get(publisher)
+        if listened is None:
+            listened = known[publisher] = publisher.get_subscription_count() > 0
+        return bool(listened)
 
     def _wanted(self, publisher: Any) -> bool:
         """Whether DDS or the Foxglove view has a subscriber to ``publisher``'s topic."""
