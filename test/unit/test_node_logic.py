@@ -118,7 +118,6 @@ def test_waited_lock_says_when_another_thread_waits_and_hands_over():
     assert order == ['holder', 'waiter'] and not lock.waited
 
 
-
 @pytest.mark.parametrize('steps, paused, busy, fragment', [
     (10, True, False, ''),
     (pacing.MAX_STEPS_PER_CALL, True, False, ''),

@@ -54,6 +54,17 @@ def _parameter_rows(values: Sequence[float], wheels: int) -> FloatArray:
     return row if wheels == 1 else np.tile(row, (wheels, 1))
 
 
+class _TorqueFunctionOnce:
+    """``_torque``: an actuator's ``wheel_torque_function()``, built once (at its first use)."""
+
+    def wheel_torque_function(self) -> WheelTorque | None:
+        raise NotImplementedError
+
+    @functools.cached_property
+    def _torque(self) -> WheelTorque | None:
+        return self.wheel_torque_function()  # the parameters never change
+
+
 def applied_effort(ui: float, wi: float) -> float:
     """Return the input itself as the torque: an unsaturated source, or a given effort."""
     return ui
@@ -115,7 +126,7 @@ class DCMotorParams(ParamsBase):
         return drive * v / (drive * ke * n + n * n * self.viscous_damping)
 
 
-class TorqueActuator:
+class TorqueActuator(_TorqueFunctionOnce):
     """Inputs are wheel torques [N·m], saturated at ``effort_limit``."""
 
     kind = 'torque'
@@ -130,11 +141,6 @@ class TorqueActuator:
         self.state_names: tuple[str, ...] = ()
         self.reflected_inertia = params.reflected_inertia
         self.input_limit = params.effort_limit
-
-    @functools.cached_property
-    def _torque(self) -> WheelTorque:
-        """:meth:`wheel_torque_function`, built once (the parameters never change)."""
-        return self.wheel_torque_function()
 
     def wheel_torque_function(self) -> WheelTorque:
         """Return ``torque(u_i, w_i)``: the input saturated at ``effort_limit``."""
@@ -158,7 +164,7 @@ class TorqueActuator:
     def torques(self, u: Sequence[float], w: Sequence[float],
                 s: Sequence[float]) -> tuple[list[float], list[float]]:
         """Wheel torques and actuator-state derivatives (none)."""
-        torque = self._torque
+        torque = cast(WheelTorque, self._torque)  # a torque source always has one
         return [torque(ui, wi) for ui, wi in zip(u, w)], []
 
     def inputs_for_torques(self, tau: Sequence[float], w: Sequence[float]) -> list[float]:
@@ -188,7 +194,7 @@ class TorqueActuator:
         return 0.0
 
 
-class DCMotorActuator:
+class DCMotorActuator(_TorqueFunctionOnce):
     """Inputs are motor voltages [V]; states are armature currents [A] when L_a > 0."""
 
     kind = 'dc_motor'
@@ -218,11 +224,6 @@ class DCMotorActuator:
         """η while the motor drives the wheel, 1/η while the wheel back-drives the motor."""
         eta = self.params.gear_efficiency
         return eta if current * w >= 0.0 else 1.0 / eta
-
-    @functools.cached_property
-    def _torque(self) -> WheelTorque | None:
-        """:meth:`wheel_torque_function`, built once (the parameters never change)."""
-        return self.wheel_torque_function()
 
     def wheel_torque_function(self) -> WheelTorque | None:
         """

@@ -405,7 +405,7 @@ class FleetNode(SimulatorNode):
         return True
 
     def _fast_steps(self, end: float) -> None:
-        """Step the fleet until ``end`` or a fault, an :meth:`_advance` (every robot) at a time."""
+        """Step the fleet until ``end``, an :meth:`_advance` (every robot) at a time."""
         self._advance_until(end)
 
     def _publish_outputs(self, force: bool = False) -> None:

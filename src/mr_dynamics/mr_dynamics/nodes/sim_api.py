@@ -14,7 +14,6 @@ from __future__ import annotations
 import functools
 import math
 import re
-import threading
 from typing import Any, Callable, Protocol, Sequence
 
 from geometry_msgs.msg import Point, Pose, Quaternion, Twist, Vector3
@@ -72,7 +71,7 @@ class ApiSimulator(Protocol):
     sim: Any  # step_count and fault
 
     @property
-    def lock(self) -> threading.RLock: ...
+    def lock(self) -> pacing.WaitedLock: ...
 
     def set_paused(self, paused: bool) -> None: ...
 

@@ -54,7 +54,7 @@ CLOCK_IN_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
 LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 CHUNK_PAUSE = 1e-4  # [s] between the chunks of a long step: the other callbacks get the lock
-FAST_SLICE = 0.005  # [s] of wall time stepped at a time in fast mode (services wait at most this)
+FAST_SLICE = 0.005  # [s] of wall time stepped at a time in fast mode (services wait <= 2)
 # Publish steps whose messages fast mode sends back to back, at most: readers woken by the first
 # take the rest awake (a wake-up is most of a publish's cost, for publisher and reader alike).
 # Each topic gets this many messages at once: well within the depth of 10 of a default reader.
@@ -874,7 +874,7 @@ class SimulatorNode(Node):
         done = 0
         try:
             while True:
-                if not step():
+                if not step():  # after a good step in this slice, a new fault is logged
                     self._fault_logged = self._fault_logged and not done
                     self._report_stop()
                     return
