@@ -8,6 +8,7 @@ from mr_dynamics_msgs.msg import RobotState
 from mr_dynamics_msgs.srv import Step
 import numpy as np
 import pytest
+from rcl_interfaces.msg import Log
 from rcl_interfaces.srv import DescribeParameters, SetParameters
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64MultiArray
@@ -102,3 +103,18 @@ def test_a_hosted_bridges_bad_input_is_refused_and_the_node_steps_on(in_process,
     assert node.sim.command.tolist() == before and node.sim.velocity_target is None
     step = ros.client.create_client(Step, f'/{kind}/step')
     assert ros.call(step, Step.Request(steps=10)).success
+
+
+def test_a_fault_right_after_a_reset_is_reported_again(in_process):
+    ros, node = start(in_process, 'diff_drive')
+    stopped: list[str] = []
+    ros.client.create_subscription(
+        Log, '/rosout', lambda m: stopped.append(m.msg) if 'integration stopped' in m.msg
+        else None, 100)
+    step = ros.client.create_client(Step, '/diff_drive/step')
+    for attempt in (1, 2):  # the first step after the reset faults too
+        with node.lock:
+            node.sim.x = np.full(len(node.sim.model.state_names), np.nan)
+        assert not ros.call(step, Step.Request(steps=1)).success
+        ros.spin_until(lambda: len(stopped) == attempt)
+        node.reset_simulation(reset_state=True, reset_time=True)

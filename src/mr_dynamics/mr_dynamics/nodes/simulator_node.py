@@ -705,6 +705,7 @@ class SimulatorNode(Node):
         with self._lock:
             if reset_state:
                 self.sim.reset(reset_time=reset_time and not self.following)
+                self._fault_logged = False  # a fault at the next step is a new one
             elif reset_time and not self.following:
                 self.sim.anchor(0)
             self._restart_view()
