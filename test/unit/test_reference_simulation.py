@@ -53,6 +53,9 @@ def test_parse_command_in_order_and_by_name():
      "command: joint 'left_wheel_joint' given twice"),
     ([math.nan], ['right_wheel_joint'], 'command[right_wheel_joint] = nan: not a finite number'),
     ([0.1, math.inf], (), 'command[right_wheel_joint] = inf: not a finite number'),
+    (['fast', 0.2], (), "command[left_wheel_joint] = 'fast': not a number"),
+    ([0.1, None], (), 'command[right_wheel_joint] = None: not a number'),
+    ([True], ['left_wheel_joint'], 'command[left_wheel_joint] = True: not a number'),
 ])
 def test_parse_command_rejections_name_the_field_and_the_value(values, names, message):
     with pytest.raises(CommandError) as err:

@@ -465,7 +465,12 @@ class Simulation:
 
     @staticmethod
     def _finite(value: float, where: str) -> float:
-        number = float(value)
+        try:
+            if isinstance(value, bool):  # a flag is not an input, though float() takes it
+                raise TypeError
+            number = float(value)
+        except (TypeError, ValueError):
+            raise CommandError(f'{where} = {value!r}: not a number') from None
         if not math.isfinite(number):
             raise CommandError(f'{where} = {value!r}: not a finite number')
         return number
