@@ -871,7 +871,7 @@ class SimulatorNode(Node):
             self._advance_until(end)
             return
         sim, step, clock = self.sim, self.sim.step, time.perf_counter
-        every, clock_every = self.publish_every, self.clock_every if self.publish_clock else 0
+        every, publish_clock = self.publish_every, self.publish_clock
         done = 0
         try:
             while True:
@@ -882,8 +882,7 @@ class SimulatorNode(Node):
                 done += 1
                 count = sim.step_count
                 outputs = not count % every
-                clock_due = bool(clock_every) and not count % clock_every and \
-                    self._clock_due(count, False)
+                clock_due = publish_clock and self._clock_due(count, False)
                 if outputs or clock_due:
                     self._publish_step(clock_due, outputs)
                 if clock() >= end:
@@ -1124,11 +1123,10 @@ class SimulatorNode(Node):
         """
         known = self._subscribed
         if known is None:
-            return bool(publisher.get_subscription_count() > 0)
-        listened = known.get(publisher)
-        if listened is None:
-            listened = known[publisher] = publisher.get_subscription_count() > 0
-        return bool(listened)
+            return publisher.get_subscription_count() > 0
+        if publisher not in known:
+            known[publisher] = publisher.get_subscription_count() > 0
+        return known[publisher]
 
     def _wanted(self, publisher: Any) -> bool:
         """Whether DDS or the Foxglove view has a subscriber to ``publisher``'s topic."""
